@@ -1,0 +1,91 @@
+"""Single-lash geometry (section 4.1): a circular arc from its root.
+
+In the root's base frame (columns b_x, b_y, b_z of the implantation area) a lash with
+all angles 0 leaves the root along +b_z and curls towards +b_y (away from the eye
+opening) with constant curvature. Then, in this order:
+  roll  turns the curl plane about the initial direction (> 0 towards -b_x, i.e. the
+        outer corner),
+  pitch tilts the initial direction from b_z towards +b_y (lift),
+  yaw   tilts it from b_z towards -b_x (> 0 towards the outer corner, as in the paper's
+        Appendix A where outer lashes have 'great yaw').
+Everything is computed in root-frame coordinates and mapped to the eye frame with the
+frame matrix, so a mirrored frame (right eye) mirrors the lash.
+"""
+
+import numpy as np
+
+from lashgen.model import profiles
+
+
+def arc_local(length, curvature, samples):
+    """Points and unit tangents of canonical arcs (initial direction +z, curling to +y).
+
+    Parameters
+    ----------
+    length : (n,) float, mm
+    curvature : (n,) float, deg/mm; 0 gives a straight lash
+    samples : int >= 2, points per lash, equally spaced in arc length
+
+    Returns
+    -------
+    points : (n, samples, 3) float, mm; tangents : (n, samples, 3) float
+    """
+    length = np.asarray(length, dtype=np.float64)
+    kappa = np.radians(np.asarray(curvature, dtype=np.float64))
+    s = length[:, None] * np.linspace(0.0, 1.0, int(samples))[None, :]
+    k = kappa[:, None]
+    ks = k * s
+    # near-straight lashes use the series, exact to double precision for |ks| < 1e-4
+    small = np.abs(ks) < 1e-4
+    k_safe = np.where(np.abs(k) > 0, k, 1.0)
+    z = np.where(small, s * (1 - ks * ks / 6), np.sin(ks) / k_safe)
+    y = np.where(small, 0.5 * ks * s * (1 - ks * ks / 12), 2.0 * np.sin(0.5 * ks) ** 2 / k_safe)
+    points = np.stack([np.zeros_like(s), y, z], axis=-1)
+    tangents = np.stack([np.zeros_like(s), np.sin(ks), np.cos(ks)], axis=-1)
+    return points, tangents
+
+
+def root_rotation(yaw, pitch, roll):
+    """Rotation (n, 3, 3) in root-frame coordinates: R_y(-yaw) R_x(-pitch) R_z(roll).
+    Angles (n,) in degrees."""
+    y, p, r = (np.radians(np.asarray(a, dtype=np.float64)) for a in (yaw, pitch, roll))
+    cy, sy, cp, sp, cr, sr = np.cos(y), np.sin(y), np.cos(p), np.sin(p), np.cos(r), np.sin(r)
+    # closed form of the product, written out to keep it one array operation per entry
+    rows = [cy * cr + sy * sp * sr, sy * sp * cr - cy * sr, -sy * cp,
+            cp * sr, cp * cr, sp,
+            sy * cr - cy * sp * sr, -sy * sr - cy * sp * cr, cy * cp]
+    return np.stack(rows, axis=-1).reshape(-1, 3, 3)
+
+
+def lash_curves(roots, frames, length, curvature, yaw, pitch, roll, *, samples=16):
+    """Centre lines of lashes in the eye frame.
+
+    Parameters
+    ----------
+    roots : (n, 3) float, mm
+    frames : (n, 3, 3) float, columns b_x, b_y, b_z
+    length : (n,) mm; curvature : (n,) deg/mm; yaw, pitch, roll : (n,) deg
+    samples : int >= 2
+
+    Returns
+    -------
+    points : (n, samples, 3) float, mm; tangents : (n, samples, 3) float, unit
+    """
+    if int(samples) < 2:
+        raise ValueError(f"samples must be >= 2, got {samples}")
+    local_p, local_t = arc_local(length, curvature, samples)
+    m = np.asarray(frames) @ root_rotation(yaw, pitch, roll)  # (n, 3, 3)
+    mt = np.swapaxes(m, 1, 2)
+    points = local_p @ mt + np.asarray(roots)[:, None, :]
+    tangents = local_t @ mt
+    return points, tangents
+
+
+def along_lash(control, samples):
+    """Profile control points along the lash (n, p[, c]) evaluated at ``samples`` points
+    equally spaced root -> tip: (n, samples[, c])."""
+    control = np.asarray(control, dtype=np.float64)
+    index, w = profiles.segment_weights(np.linspace(0.0, 1.0, int(samples)))
+    if control.ndim == 2:
+        return control[:, index] * (1 - w) + control[:, index + 1] * w
+    return control[:, index] * (1 - w)[:, None] + control[:, index + 1] * w[:, None]

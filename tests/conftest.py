@@ -1,0 +1,4 @@
+import os
+
+# quiet, deterministic runs; render tests pick the LLVM backend
+os.environ.setdefault("LASHGEN_QUIET", "1")
