@@ -102,6 +102,10 @@ def build_parser():
                     help="write the skin with its implantation annotation (<stem>.lashgen.json), "
                          "loadable again with --eye")
     sp.set_defaults(func=cmd_eye)
+
+    from lashgen.fit import commands as fit_commands
+
+    fit_commands.register(sub, eye_help)
     return p
 
 
