@@ -35,13 +35,15 @@ def arc_local(length, curvature, samples):
     s = length[:, None] * np.linspace(0.0, 1.0, int(samples))[None, :]
     k = kappa[:, None]
     ks = k * s
-    # near-straight lashes use the series, exact to double precision for |ks| < 1e-4
-    small = np.abs(ks) < 1e-4
+    sin, cos = np.sin(ks), np.cos(ks)
+    # near-straight lashes use the series (|ks| < 1e-3: 1 - cos loses < 1e-9 relative)
+    small = np.abs(ks) < 1e-3
     k_safe = np.where(np.abs(k) > 0, k, 1.0)
-    z = np.where(small, s * (1 - ks * ks / 6), np.sin(ks) / k_safe)
-    y = np.where(small, 0.5 * ks * s * (1 - ks * ks / 12), 2.0 * np.sin(0.5 * ks) ** 2 / k_safe)
-    points = np.stack([np.zeros_like(s), y, z], axis=-1)
-    tangents = np.stack([np.zeros_like(s), np.sin(ks), np.cos(ks)], axis=-1)
+    z = np.where(small, s * (1 - ks * ks / 6), sin / k_safe)
+    y = np.where(small, 0.5 * ks * s * (1 - ks * ks / 12), (1 - cos) / k_safe)
+    zero = np.zeros_like(s)
+    points = np.stack([zero, y, z], axis=-1)
+    tangents = np.stack([zero, sin, cos], axis=-1)
     return points, tangents
 
 

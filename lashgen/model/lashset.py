@@ -15,6 +15,8 @@ class LashSet:
     """Lashes with their model parameters (units as in ``lashgen.model.params.UNITS``).
 
     eyelid (n,) int8: 0 upper, 1 lower; u, v, length, curvature, yaw, pitch, roll (n,);
+    (u, v) are the lash's parameters; its root is that point clamped onto the eye's
+    implantation area (they differ only where v exceeds a narrow lid corner);
     thickness (n, p) radii along the lash; albedo (n, p, 3); melanin (n, p, 2)
     (eumelanin, pheomelanin); roots (n, 3) mm and frames (n, 3, 3) on the eye.
     """

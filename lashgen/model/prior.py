@@ -132,9 +132,13 @@ def _builtin_lid(lid):
     pheo = np.full(N_CONTROL, 0.25)
     e["eumelanin"] = _entry(eu, 0.12 * eu, 0.5 * eu)
     e["pheomelanin"] = _entry(pheo, 0.2 * pheo, 0.5 * pheo)
+    # albedo = melanin_to_albedo(melanin); its between-subject spread is set so that mean
+    # +- 2 sd spans the albedos of the melanin range (light brown to black lashes)
     alb = melanin_to_albedo(eu, pheo)  # (6, 3)
+    eu_sd = e["eumelanin"]["sd"]
+    light = melanin_to_albedo(np.maximum(eu - 2 * eu_sd, 0.05), pheo)
     for k, ch in enumerate(("albedo_r", "albedo_g", "albedo_b")):
-        e[ch] = _entry(alb[:, k], 0.2 * alb[:, k], 0.6 * alb[:, k])
+        e[ch] = _entry(alb[:, k], 0.2 * alb[:, k], (light[:, k] - alb[:, k]) / 2)
     return density, e
 
 

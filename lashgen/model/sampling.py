@@ -122,12 +122,13 @@ def sample_lashes(params, eye=None, seed=0, *, prior=None):
     q = np.concatenate([variates(seed, lid, n) for lid, n in zip(LIDS, counts)])
     lid_index = np.repeat(np.arange(len(LIDS)), counts)
     val = _sample_values(params, prior, lid_index, q)
-    roots, frames, uv = np.empty((len(q), 3)), np.empty((len(q), 3, 3)), np.empty((len(q), 2))
+    # the lash keeps its sampled (u, v) as parameters; its root is where that lands on this
+    # eye's implantation area (clamped onto it where v is beyond a narrow corner)
+    roots, frames = np.empty((len(q), 3)), np.empty((len(q), 3, 3))
     for i, lid in enumerate(LIDS):
         sel = lid_index == i
-        roots[sel], frames[sel], uv[sel] = eye.implantation_area(lid).lookup(val["u"][sel], val["v"][sel],
-                                                                             return_uv=True)
-    return LashSet(eyelid=lid_index.astype(np.int8), u=uv[:, 0], v=uv[:, 1], length=val["length"],
+        roots[sel], frames[sel] = eye.implantation_area(lid).lookup(val["u"][sel], val["v"][sel])
+    return LashSet(eyelid=lid_index.astype(np.int8), u=val["u"], v=val["v"], length=val["length"],
                    curvature=val["curvature"], yaw=val["yaw"], pitch=val["pitch"], roll=val["roll"],
                    thickness=val["thickness"], albedo=val["albedo"], melanin=val["melanin"], roots=roots,
                    frames=frames)
@@ -139,7 +140,6 @@ def place_on_eye(lashes, eye):
     for lid in LIDS:
         sub = lashes.subset(lashes.lid_mask(lid))
         if len(sub):
-            sub.roots, sub.frames, uv = eye.implantation_area(lid).lookup(sub.u, sub.v, return_uv=True)
-            sub.u, sub.v = uv[:, 0], uv[:, 1]
+            sub.roots, sub.frames = eye.implantation_area(lid).lookup(sub.u, sub.v)
         parts.append(sub)
     return LashSet.concatenate(parts)
