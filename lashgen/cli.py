@@ -71,6 +71,99 @@ def cmd_eye(args):
     return 0
 
 
+def _resolution(text):
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+        if w < 16 or h < 16:
+            raise ValueError
+        return w, h
+    except ValueError:
+        raise LashgenError(f"--resolution: {text!r} must be WIDTHxHEIGHT, each >= 16 (e.g. 640x480)") from None
+
+
+def _synth_config(args):
+    from lashgen.synth.config import defaults, load_config, validate
+
+    cfg = load_config(args.config) if getattr(args, "config", None) else defaults()
+    img = cfg["image"]
+    for key in ("width", "height", "spp"):
+        if getattr(args, key, None) is not None:
+            img[key] = getattr(args, key)
+    if getattr(args, "exr", False):
+        img["exr"] = True
+    if getattr(args, "lash_model", None):
+        cfg["look"]["lash_model"] = args.lash_model
+    return validate(cfg, source="options")
+
+
+def cmd_synth(args):
+    from lashgen.synth.runner import run_synth
+
+    if args.print_config:
+        from lashgen.synth.config import defaults
+
+        sys.stdout.write(pretty_json({"version": 1, **defaults()}))
+        return 0
+    if args.n is None or args.out is None:
+        raise LashgenError("synth: --n and --out are required")
+    if args.n < 1:
+        raise LashgenError(f"--n: {args.n} must be >= 1")
+    cfg = _synth_config(args)
+    done, failed = run_synth(cfg, n=args.n, out_dir=args.out, seed=args.seed, workers=args.workers,
+                             quiet=args.quiet)
+    print(f"{args.out}: {done} of {args.n} samples finished" + (f", {failed} failed (rerun to retry)" if failed
+                                                               else ""), file=sys.stderr)
+    return 0 if done == args.n else 1
+
+
+def cmd_verify(args):
+    from lashgen.synth.verify import verify_dataset
+
+    problems = verify_dataset(args.dir, checksums=not args.quick)
+    for p in problems:
+        print(p)
+    from lashgen.synth.manifest import read_rows
+
+    rows, _ = read_rows(args.dir)
+    print(f"{args.dir}: {len(rows)} samples, " + ("OK" if not problems else f"{len(problems)} problems"),
+          file=sys.stderr)
+    return 0 if not problems else 1
+
+
+def cmd_render(args):
+    from lashgen.synth.sample import draw_spec, render_spec
+
+    cfg = _synth_config(args)
+    cfg["camera"].update(yaw=[0.0, 0.0], pitch=[0.0, 0.0], roll=[0.0, 0.0], target_jitter=[0.0, 0.0],
+                         focus_offset=[0.0, 0.0])
+    cfg["lighting"].update(rig=args.rig, yaw=[0.0, 0.0], pitch=[0.0, 0.0], intensity=[1.0, 1.0])
+    cfg["exposure"].update(ev=[0.0, 0.0])
+    spec = draw_spec(cfg, args.seed, 0)
+    from lashgen.render.rigs import load_rig
+
+    rig = load_rig(args.rig)
+    cam = rig.cameras_at(cfg["image"]["width"], cfg["image"]["height"])[0]
+    spec.camera = cam.to_dict()
+    spec.params = _params(args.params).to_dict()
+    spec.lash_seed = args.seed
+    eye = _eye(args)
+    if eye.morphology is not None:
+        spec.morphology = eye.morphology.to_dict()
+    row = render_spec(spec, cfg, args.out, eye=eye, flat=True)
+    print(f"wrote {args.out}: {', '.join(v for k, v in row.items() if k not in ('index', 'seed', 'files', 'lashes'))}",
+          file=sys.stderr)
+    return 0
+
+
+def cmd_capture(args):
+    from lashgen.capture import run_capture
+
+    res = _resolution(args.resolution) if args.resolution else None
+    run_capture(args.out, seed=args.seed, resolution=res, spp=args.spp, lash_model=args.lash_model, rig=args.rig,
+                eye=getattr(args, "eye", None), params=args.params, views=args.views)
+    return 0
+
+
 def build_parser():
     p = argparse.ArgumentParser(prog="lashgen", description="Semantic eyelash model, eye-region rendering, "
                                 "fitting and labelled synthetic eye images.")
@@ -102,6 +195,51 @@ def build_parser():
                     help="write the skin with its implantation annotation (<stem>.lashgen.json), "
                          "loadable again with --eye")
     sp.set_defaults(func=cmd_eye)
+
+    sp = sub.add_parser("synth", help="render a labelled synthetic dataset")
+    sp.add_argument("--n", type=int, help="number of samples")
+    sp.add_argument("--out", help="dataset folder (created; rerunning resumes)")
+    sp.add_argument("--seed", type=int, default=0, help="run seed: sample i depends only on (seed, i)")
+    sp.add_argument("--width", type=int, help="image width (default 640)")
+    sp.add_argument("--height", type=int, help="image height (default 480)")
+    sp.add_argument("--spp", type=int, help="samples per pixel (default 64)")
+    sp.add_argument("--workers", type=int, default=1, help="render processes (each gets cores / workers threads)")
+    sp.add_argument("--config", help="JSON config with the randomisation ranges (see --print-config)")
+    sp.add_argument("--lash-model", choices=["hair", "diffuse"], help="lash appearance model (default hair)")
+    sp.add_argument("--exr", action="store_true", help="also write the linear RGB as EXR")
+    sp.add_argument("--quiet", action="store_true", help="no progress bar")
+    sp.add_argument("--print-config", action="store_true", help="print the default config and exit")
+    sp.set_defaults(func=cmd_synth)
+
+    sp = sub.add_parser("verify", help="check a dataset: files present, checksums, no partial or orphaned files")
+    sp.add_argument("dir")
+    sp.add_argument("--quick", action="store_true", help="sizes only, no sha256")
+    sp.set_defaults(func=cmd_verify)
+
+    sp = sub.add_parser("render", help="render one image with all its labels from a parameter file")
+    sp.add_argument("--params", help="parameter file (default: the built-in default person)")
+    sp.add_argument("--out", required=True, help="output folder")
+    sp.add_argument("--eye", help=eye_help)
+    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--rig", default="studio", help="lighting / camera rig (built-in name or JSON path)")
+    sp.add_argument("--width", type=int)
+    sp.add_argument("--height", type=int)
+    sp.add_argument("--spp", type=int)
+    sp.add_argument("--lash-model", choices=["hair", "diffuse"])
+    sp.add_argument("--exr", action="store_true")
+    sp.set_defaults(func=cmd_render, config=None)
+
+    sp = sub.add_parser("capture", help="render one individual from every camera of the 12-camera rig")
+    sp.add_argument("--out", required=True)
+    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--resolution", help="WIDTHxHEIGHT (default 2048x1536: in-focus lashes ~4 px wide)")
+    sp.add_argument("--spp", type=int, default=64)
+    sp.add_argument("--lash-model", choices=["hair", "diffuse"], default="hair")
+    sp.add_argument("--rig", default="capture12")
+    sp.add_argument("--eye", help=eye_help + " (default: a random morphology from the seed)")
+    sp.add_argument("--params", help="parameter file (default: a random person from the seed)")
+    sp.add_argument("--views", nargs="*", help="camera names to render (default: all)")
+    sp.set_defaults(func=cmd_capture)
 
     from lashgen.fit import commands as fit_commands
 

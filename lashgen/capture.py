@@ -1,0 +1,103 @@
+"""``lashgen capture``: one individual seen by every camera of a multi-view rig, with the
+ground truth to score fits and reconstructions against.
+
+Output folder:
+  capture.json     views (image paths, intrinsics K, extrinsics, to_world, fov, focus
+                   distance, aperture radius), exposure, lights, eye mesh and strands paths
+  views/<cam>.png  sRGB 8-bit photo;  views/<cam>.exr  the same, linear float (RGB)
+  strands.json     lash geometry only (points and eyelid: what a reconstruction gives)
+  truth.json       full ground truth: strands file with radius, albedo and melanin per
+                   point and every lash's model parameters, plus the lash model used
+  eye.obj          the eye region (all meshes); eye_skin.obj + eye_skin.lashgen.json the
+                   skin as a registered mesh (loadable with --eye)
+"""
+
+import json
+from pathlib import Path
+import sys
+import time
+
+import numpy as np
+
+from lashgen.errors import LashgenError
+from lashgen.fileio import write_json
+
+DEFAULT_RESOLUTION = (2048, 1536)
+
+
+def capture_individual(seed, *, params=None, eye=None):
+    """(params, eye, lashes) of the capture's individual, drawn from the seed."""
+    from lashgen.eye import build_eye_region, load_eye
+    from lashgen.eye.morphology import random_morphology
+    from lashgen.model import default_prior, load_params, sample_lashes
+
+    rng = np.random.default_rng([int(seed), 12])
+    person = default_prior().random_person(rng) if params is None else load_params(params)
+    morph_rng = np.random.default_rng([int(seed), 13])
+    region = build_eye_region(random_morphology(morph_rng).replace(aperture=1.0)) if eye is None else load_eye(eye)
+    lashes = sample_lashes(person, region, int(rng.integers(2 ** 31)))
+    return person, region, lashes
+
+
+def run_capture(out_dir, *, seed=0, resolution=None, spp=64, lash_model="hair", rig="capture12", eye=None,
+                params=None, views=None, quiet=False):
+    from lashgen.eye.loading import export_registered, write_eye_mesh
+    from lashgen.model import Strands, write_strands
+    from lashgen.render.backend import mitsuba
+    from lashgen.render.image import auto_exposure, to_png8, write_exr, write_png
+    from lashgen.render.rigs import load_rig
+    from lashgen.render.scene import Look, build_scene
+    from lashgen.render.textures import skin_tone
+
+    out = Path(out_dir)
+    (out / "views").mkdir(parents=True, exist_ok=True)
+    w, h = resolution or DEFAULT_RESOLUTION
+    person, region, lashes = capture_individual(seed, params=params, eye=eye)
+    r = load_rig(rig)
+    cams = r.cameras_at(w, h, names=views)
+    if not cams:
+        raise LashgenError(f"rig {r.name}: no cameras to render")
+    rng = np.random.default_rng([int(seed), 14])
+    look = Look(skin_tone=tuple(float(x) for x in skin_tone(rng.uniform(0, 0.8))),
+                iris_colour=str(rng.choice(["brown", "dark-brown", "hazel", "green", "blue", "grey"])),
+                texture_variant=int(rng.integers(6)), lash_model=lash_model)
+    mi = mitsuba()
+    scene, info = build_scene(mi, region, lashes, cams, r.lights, look, spp=spp, target=r.target,
+                              workdir=str(out / ".work"))
+    view_rows, scale = [], None
+    t0 = time.time()
+    for i, cam in enumerate(cams):
+        linear = np.asarray(mi.render(scene, sensor=i, spp=spp, seed=int(seed) * 100 + i), dtype=np.float32)
+        if scale is None:  # one exposure for the whole rig, set on the first view
+            scale = auto_exposure(linear)
+        img = linear * scale
+        write_png(out / "views" / f"{cam.name}.png", to_png8(img))
+        write_exr(out / "views" / f"{cam.name}.exr", {"RGB": img})
+        row = {"name": cam.name, "image": f"views/{cam.name}.png", "image_linear": f"views/{cam.name}.exr",
+               **{k: v for k, v in cam.to_dict().items() if k != "name"}}
+        view_rows.append(row)
+        if not quiet:
+            print(f"\rcapture: view {i + 1}/{len(cams)} ({time.time() - t0:.0f} s)", end="", file=sys.stderr)
+    if not quiet:
+        print(file=sys.stderr)
+    write_eye_mesh(region, out / "eye.obj")
+    registered = None
+    if region.implantation_vertices:
+        export_registered(region, out / "eye_skin.obj")
+        registered = "eye_skin.obj"
+    truth = Strands.from_lashset(lashes, samples=16, appearance=True, params=True)
+    write_strands(truth.without_appearance(), out / "strands.json")
+    t = truth.to_dict()
+    t["lash_model"] = lash_model
+    t["look"] = {"skin_tone": list(look.skin_tone), "iris_colour": look.iris_colour}
+    t["person"] = person.to_dict()
+    (out / "truth.json").write_text(json.dumps(t, separators=(",", ":")) + "\n")
+    cap = {"version": 1, "units": "mm", "seed": int(seed), "rig": r.name, "spp": int(spp), "lash_model": lash_model,
+           "exposure_scale": float(scale), "views": view_rows, "strands": "strands.json", "eye_mesh": "eye.obj",
+           "eye_registered": registered, "lights": r.lights, "light_target": r.target.tolist(),
+           "lashes": len(lashes)}
+    write_json(out / "capture.json", cap)
+    import shutil
+
+    shutil.rmtree(out / ".work", ignore_errors=True)
+    return cap

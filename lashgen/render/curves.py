@@ -1,0 +1,70 @@
+"""Lash centre lines as Mitsuba ``bsplinecurve`` control points (numpy).
+
+Mitsuba's bsplinecurve is a uniform cubic B-spline that does not pass through its control
+points. A polyline of M points is reproduced exactly at its points by M + 2 control points:
+interior conditions P_i = (c_i + 4 c_{i+1} + c_{i+2}) / 6 and phantom end points
+c_0 = 2 c_1 - c_2, c_{M+1} = 2 c_M - c_{M-1}, so the curve starts at P_0 and ends at
+P_{M-1}. Radii get the same treatment. A lash of M points becomes M - 1 segments.
+"""
+
+from functools import lru_cache
+
+import numpy as np
+
+
+@lru_cache(maxsize=16)
+def _interpolation_matrix(m):
+    """(m + 2, m) matrix C = A P mapping m polyline points to B-spline control points."""
+    a = np.zeros((m + 2, m + 2))
+    a[0, :3] = [1.0, -2.0, 1.0]  # c0 - 2 c1 + c2 = 0
+    a[-1, -3:] = [1.0, -2.0, 1.0]
+    for i in range(m):
+        a[i + 1, i:i + 3] = [1 / 6, 4 / 6, 1 / 6]
+    rhs = np.zeros((m + 2, m))
+    rhs[1:-1] = np.eye(m)
+    return np.linalg.solve(a, rhs)
+
+
+def control_points(points, radii, *, min_radius=1e-4):
+    """B-spline control points of polylines.
+
+    Parameters
+    ----------
+    points : (n, m, 3) float, m >= 2 points per lash
+    radii : (n, m) float
+
+    Returns
+    -------
+    (n, m + 2, 4) float: x, y, z, radius
+    """
+    points = np.asarray(points, dtype=np.float64)
+    radii = np.asarray(radii, dtype=np.float64)
+    mat = _interpolation_matrix(points.shape[1])
+    c = np.einsum("km,nmd->nkd", mat, np.concatenate([points, radii[..., None]], axis=-1))
+    c[..., 3] = np.maximum(c[..., 3], min_radius)
+    return c
+
+
+def segments_per_curve(points_per_lash):
+    return points_per_lash - 1
+
+
+def curve_file_text(ctrl):
+    """Text of a Mitsuba curve file: one 'x y z r' per line, a blank line between curves."""
+    lines = []
+    for curve in ctrl:
+        lines.extend(f"{x:.7g} {y:.7g} {z:.7g} {r:.6g}" for x, y, z, r in curve)
+        lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def bspline_eval(ctrl, t):
+    """Evaluate uniform cubic B-splines at global parameters t in [0, 1] (for tests).
+    ctrl (n, k, 4) -> (n, len(t), 4)."""
+    ctrl = np.asarray(ctrl)
+    segs = ctrl.shape[1] - 3
+    x = np.clip(np.asarray(t) * segs, 0, segs - 1e-12)
+    j = x.astype(int)
+    s = x - j
+    b = np.stack([(1 - s) ** 3, 3 * s ** 3 - 6 * s ** 2 + 4, -3 * s ** 3 + 3 * s ** 2 + 3 * s + 1, s ** 3], 1) / 6
+    return np.einsum("tk,ntkd->ntd", b, np.stack([ctrl[:, j + i] for i in range(4)], axis=2))

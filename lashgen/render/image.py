@@ -1,0 +1,87 @@
+"""Image handling: exposure, sensor noise, sRGB encoding (colour-science) and atomic
+PNG / EXR writers. Renders are linear RGB; PNGs are sRGB-encoded 8-bit (16-bit for
+mattes and ids); EXRs are linear float."""
+
+import os
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from lashgen.fileio import atomic_write_bytes
+
+
+def luminance(rgb):
+    return rgb[..., 0] * 0.2126 + rgb[..., 1] * 0.7152 + rgb[..., 2] * 0.0722
+
+
+def auto_exposure(linear, *, percentile=99.0, target=0.85):
+    """Scale so that the given luminance percentile lands at ``target`` (a camera's
+    highlight-weighted auto exposure; specular highlights may still clip)."""
+    ref = float(np.percentile(luminance(linear), percentile))
+    return target / max(ref, 1e-8)
+
+
+def add_sensor_noise(linear, rng, *, full_well=2000.0, read_noise=2.0):
+    """Poisson-Gaussian sensor noise on an exposed linear image in [0, 1]: shot noise
+    with ``full_well`` electrons at white, read noise in electrons."""
+    e = np.clip(linear, 0, None) * full_well
+    noisy = rng.poisson(e).astype(np.float32) + rng.normal(0.0, read_noise, e.shape).astype(np.float32)
+    return np.clip(noisy / full_well, 0, None)
+
+
+def srgb_encode(linear):
+    """Linear [0, 1] -> sRGB-encoded [0, 1] (IEC 61966-2-1), via colour-science."""
+    import colour
+
+    return np.clip(colour.cctf_encoding(np.clip(linear, 0.0, 1.0), function="sRGB"), 0.0, 1.0)
+
+
+def to_png8(linear_rgb):
+    return np.round(srgb_encode(linear_rgb) * 255.0).astype(np.uint8)
+
+
+def write_png(path, array):
+    """PNG (uint8 or uint16; RGB given as RGB), written atomically."""
+    a = np.asarray(array)
+    if a.ndim == 3:
+        a = a[..., ::-1]  # OpenCV writes BGR
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(a))
+    if not ok:
+        raise OSError(f"cannot encode PNG for {path}")
+    atomic_write_bytes(path, buf.tobytes())
+
+
+def read_png(path):
+    a = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if a is None:
+        raise OSError(f"cannot read image {path}")
+    return a[..., ::-1] if a.ndim == 3 else a
+
+
+def write_exr(path, channels):
+    """EXR of float32 channels {name: (h, w) or 'RGB': (h, w, 3)}, written atomically."""
+    import OpenEXR
+
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.part")
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    chans = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in channels.items()}
+    try:
+        with OpenEXR.File(header, chans) as f:
+            f.write(str(tmp))
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def read_exr(path):
+    import OpenEXR
+
+    with OpenEXR.File(str(path)) as f:
+        return {k: np.array(v.pixels) for k, v in f.channels().items()}
+
+

@@ -1,0 +1,177 @@
+"""Procedural textures for the eye region (numpy + OpenCV resizes), all drawn from an
+explicit rng so a sample's look depends only on its seed.
+
+Everything is linear RGB reflectance in [0, 1], float32, shaped (height, width, 3).
+"""
+
+import cv2
+import numpy as np
+
+
+def value_noise(rng, shape, cells, *, periodic_x=False):
+    """Smooth noise in [-1, 1]: a random grid of ``cells`` (cy, cx) upsampled bicubically
+    to ``shape`` (h, w). periodic_x makes the left and right edges match (polar maps)."""
+    cy, cx = max(int(cells[0]), 1), max(int(cells[1]), 1)
+    grid = rng.uniform(-1.0, 1.0, (cy + 3, cx + 3)).astype(np.float32)
+    if periodic_x:
+        grid[:, -3:] = grid[:, :3]
+    h, w = shape
+    # resize the padded grid, then crop away the one-cell border on each side
+    scale_y, scale_x = h / cy, w / cx
+    big = cv2.resize(grid, (int(round((cx + 3) * scale_x)), int(round((cy + 3) * scale_y))),
+                     interpolation=cv2.INTER_CUBIC)
+    oy, ox = int(round(scale_y)), int(round(scale_x))
+    return big[oy:oy + h, ox:ox + w]
+
+
+def fbm(rng, shape, base_cells, *, octaves=5, gain=0.5, periodic_x=False, aspect=(1.0, 1.0)):
+    """Fractal sum of value noise, normalised to about unit standard deviation."""
+    out = np.zeros(shape, np.float32)
+    amp, total = 1.0, 0.0
+    for o in range(octaves):
+        cells = (base_cells * aspect[0] * 2 ** o, base_cells * aspect[1] * 2 ** o)
+        out += amp * value_noise(rng, shape, cells, periodic_x=periodic_x)
+        total += amp * amp
+        amp *= gain
+    return out / np.sqrt(total) / 0.5
+
+
+# Skin albedos (linear sRGB) from light to dark, a coarse stand-in for measured skin
+# reflectance (Fitzpatrick types I-VI): the red channel dominates, darker tones are more
+# saturated.
+SKIN_TONES = np.array([
+    [0.62, 0.43, 0.35], [0.55, 0.36, 0.28], [0.45, 0.28, 0.20],
+    [0.33, 0.19, 0.12], [0.21, 0.11, 0.07], [0.11, 0.06, 0.04]], dtype=np.float32)
+
+IRIS_COLOURS = {  # (stroma base, fibre highlight) linear RGB
+    "brown": ([0.08, 0.035, 0.012], [0.20, 0.10, 0.04]),
+    "dark-brown": ([0.035, 0.016, 0.007], [0.09, 0.045, 0.02]),
+    "hazel": ([0.12, 0.08, 0.03], [0.28, 0.22, 0.08]),
+    "green": ([0.07, 0.10, 0.05], [0.20, 0.26, 0.12]),
+    "blue": ([0.07, 0.12, 0.20], [0.26, 0.36, 0.50]),
+    "grey": ([0.11, 0.12, 0.13], [0.32, 0.34, 0.36]),
+}
+
+
+def skin_tone(t):
+    """Albedo of a skin tone t in [0, 1] (0 lightest, 1 darkest), interpolated."""
+    x = np.clip(t, 0, 1) * (len(SKIN_TONES) - 1)
+    i = min(int(x), len(SKIN_TONES) - 2)
+    return SKIN_TONES[i] * (1 - (x - i)) + SKIN_TONES[i + 1] * (x - i)
+
+
+def skin_textures(rng, tone, *, size=1024, margin_mask=None):
+    """Skin albedo (h, w, 3), roughness (h, w) and bump height (h, w) maps.
+
+    tone : (3,) base albedo; margin_mask : optional (h, w) in [0, 1], 1 at the lid margins
+    (thin, redder skin there).
+    """
+    shape = (size, size)
+    low = fbm(rng, shape, 3, octaves=3)
+    mid = fbm(rng, shape, 24, octaves=3)
+    # redness blotches and melanin mottling modulate the channels differently
+    red = np.clip(0.5 + 0.25 * low, 0, 1)
+    albedo = np.empty(shape + (3,), np.float32)
+    albedo[..., 0] = tone[0] * (1 + 0.06 * low + 0.04 * mid)
+    albedo[..., 1] = tone[1] * (1 + 0.04 * low + 0.05 * mid - 0.12 * (red - 0.5))
+    albedo[..., 2] = tone[2] * (1 + 0.03 * low + 0.05 * mid - 0.10 * (red - 0.5))
+    # pores: small dark dimples (about 0.1 mm at 80 mm / 1024 px)
+    n_pores = int(size * size / 180)
+    ys, xs = rng.integers(0, size, n_pores), rng.integers(0, size, n_pores)
+    pores = np.zeros(shape, np.float32)
+    pores[ys, xs] = rng.uniform(0.5, 1.0, n_pores)
+    pores = cv2.GaussianBlur(pores, (0, 0), 0.9)
+    pores /= max(pores.max(), 1e-6)
+    albedo *= (1 - 0.12 * pores)[..., None]
+    # fine wrinkles: stretched noise ridges
+    wr = np.abs(fbm(rng, shape, 10, octaves=4, aspect=(1.0, 0.25)))
+    wrinkles = np.clip(1 - wr * 3.5, 0, 1) ** 3
+    if margin_mask is not None:
+        m = margin_mask[..., None]
+        albedo = albedo * (1 - m) + albedo * np.array([1.05, 0.80, 0.80], np.float32) * m
+    height = (-0.6 * pores - 0.4 * wrinkles + 0.15 * mid).astype(np.float32)
+    roughness = np.clip(0.42 + 0.06 * mid - 0.08 * pores, 0.25, 0.6).astype(np.float32)
+    return np.clip(albedo, 0, 1).astype(np.float32), roughness, height
+
+
+def sclera_texture(rng, *, size=(512, 1024), vein_density=1.0, redness=0.3):
+    """Sclera albedo in (theta, phi) texture space: v from the limbus (0) to the back (1),
+    u = phi / 2 pi. Bluish white at the limbus, yellowing and veined towards the corners."""
+    h, w = size
+    v = np.linspace(0, 1, h, dtype=np.float32)[:, None]
+    u = np.linspace(0, 1, w, dtype=np.float32)[None, :]
+    base = np.array([0.78, 0.75, 0.72], np.float32)
+    tint = fbm(rng, (h, w), 6, octaves=4, periodic_x=True)
+    alb = np.broadcast_to(base, (h, w, 3)).copy()
+    alb *= (1 + 0.03 * tint)[..., None]
+    # yellow-pink towards the back
+    alb *= (1 - np.clip(v * 1.6, 0, 1)[..., None] * np.array([0.05, 0.12, 0.2], np.float32))
+    # veins: gently wandering vessels from the visible periphery towards the limbus,
+    # denser near the corners (phi ~ 0 lateral, ~0.5 medial in u), branching once or twice
+    veins = np.zeros((h, w), np.float32)
+    n = int(28 * vein_density)
+    corner = np.concatenate([rng.normal(0.0, 0.07, n // 2) % 1.0, rng.normal(0.5, 0.07, n - n // 2) % 1.0])
+    starts = [(corner[k] * w, h * rng.uniform(0.18, 0.42), rng.uniform(0.15, 0.5), 1.0) for k in range(n)]
+    while starts:
+        x, y, strength, width = starts.pop()
+        ang = -np.pi / 2 + rng.normal(0, 0.35)
+        pts = []
+        for step in range(int(rng.uniform(0.3, 0.9) * h / 2)):
+            ang += rng.normal(0, 0.07) + 0.04 * (-np.pi / 2 - ang)
+            x += 2.0 * np.cos(ang)
+            y += 2.0 * np.sin(ang)
+            if y < 2:
+                break
+            pts.append((x % w, y))
+            if width > 0.6 and rng.random() < 0.01:
+                starts.append((x % w, y, strength * 0.7, width * 0.6))
+        if len(pts) > 1:
+            p = np.array(pts, np.float32)
+            splits = np.nonzero(np.abs(np.diff(p[:, 0])) > w / 2)[0] + 1  # wrapped around in u
+            for part in np.split(p, splits):
+                if len(part) > 1:
+                    cv2.polylines(veins, [np.round(part * 4).astype(np.int32)], False, float(strength),
+                                  thickness=1 if width < 0.8 else 2, lineType=cv2.LINE_AA, shift=2)
+    veins = np.clip(cv2.GaussianBlur(veins, (0, 0), 0.7) * (0.5 + redness), 0, 0.8)
+    vein_col = np.array([0.55, 0.08, 0.07], np.float32)
+    alb = alb * (1 - veins[..., None]) + vein_col * veins[..., None]
+    del u
+    return np.clip(alb, 0, 1).astype(np.float32)
+
+
+def iris_texture(rng, colour="brown", *, size=(256, 1024)):
+    """Iris albedo in polar texture space: u = angle / 2 pi, v from the pupil (0) to the
+    limbus (1). Radial stroma fibres, a collarette, crypts and a dark limbal ring."""
+    h, w = size
+    base, hi = (np.array(c, np.float32) for c in IRIS_COLOURS.get(colour, IRIS_COLOURS["brown"]))
+    v = np.linspace(0, 1, h, dtype=np.float32)[:, None]
+    # radial fibres: noise stretched along v, periodic around u
+    fib = fbm(rng, (h, w), 2, octaves=5, periodic_x=True, aspect=(0.5, 40.0))
+    fib2 = fbm(rng, (h, w), 3, octaves=4, periodic_x=True, aspect=(1.0, 12.0))
+    t = np.clip(0.5 + 0.35 * fib + 0.2 * fib2, 0, 1)
+    collarette_r = 0.32 + 0.04 * fbm(rng, (1, w), 4, octaves=2, periodic_x=True)
+    collarette = np.exp(-((v - collarette_r) / 0.05) ** 2)
+    alb = base + (hi - base) * t[..., None]
+    alb = alb * (1 + 0.5 * collarette[..., None])
+    # fine high-frequency stroma detail and small crypts (dark lacunae) in the ciliary zone
+    fine = fbm(rng, (h, w), 16, octaves=3, periodic_x=True, aspect=(0.6, 8.0))
+    alb *= (1 + 0.18 * fine)[..., None]
+    crypt = np.clip(fbm(rng, (h, w), 14, octaves=2, periodic_x=True, aspect=(1.0, 4.0)) - 1.2, 0, None)
+    alb *= (1 - np.clip(crypt * 1.2, 0, 0.5) * (v > collarette_r))[..., None]
+    # pupillary ruff (dark) and the limbal ring
+    alb *= (1 - 0.8 * np.exp(-(v / 0.035) ** 2))[..., None]
+    alb *= (1 - 0.65 * np.clip((v - 0.8) / 0.2, 0, 1) ** 1.5)[..., None]
+    return np.clip(alb, 0, 1).astype(np.float32)
+
+
+def conjunctiva_texture(rng, *, size=(64, 256), tone=(0.70, 0.45, 0.42)):
+    """Conjunctiva / caruncle albedo over its (along, across) uv: pink at the inner
+    corner (u ~ 0), whitish-pink elsewhere."""
+    h, w = size
+    u = np.linspace(0, 1, w, dtype=np.float32)[None, :]
+    pink = np.array([0.62, 0.25, 0.22], np.float32)
+    white = np.array(tone, np.float32) * np.array([1.0, 1.25, 1.3], np.float32)
+    mix = np.exp(-(u / 0.12) ** 2)[..., None]
+    alb = white * (1 - mix) + pink * mix
+    alb = alb * (1 + 0.08 * fbm(rng, (h, w), 5, octaves=3))[..., None]
+    return np.clip(np.broadcast_to(alb, (h, w, 3)), 0, 1).astype(np.float32)

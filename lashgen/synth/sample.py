@@ -1,0 +1,211 @@
+"""One synthetic sample: drawn from (seed, index) alone, rendered and written to disk.
+
+``draw_spec`` (numpy only) decides everything random about sample i: the person (random
+prior), eye morphology, look (skin, iris, sclera), lighting, camera pose, focus, aperture,
+exposure and noise. ``render_spec`` renders the RGB image and its labels from one scene
+and writes the files; its return value is the sample's manifest row. The pair is the unit
+of work a distributed engine can dispatch: it needs only (config, seed, index, out_dir).
+"""
+
+from dataclasses import asdict, dataclass
+import hashlib
+import json
+import os
+from pathlib import Path
+import time
+
+import numpy as np
+
+from lashgen.eye import Morphology, build_eye_region
+from lashgen.fileio import atomic_write_text
+from lashgen.model import default_prior, load_prior, sample_lashes
+from lashgen.render.camera import Camera, look_at
+
+FILES = {  # manifest key -> (folder, extension)
+    "image": ("images", ".png"),
+    "matte": ("mattes", ".png"),
+    "instances": ("instances", ".png"),
+    "classes": ("classes", ".png"),
+    "depth": ("depth", ".exr"),
+    "meta": ("meta", ".json"),
+}
+LINEAR = ("linear", ".exr")
+
+
+@dataclass
+class SampleSpec:
+    index: int
+    seed: int
+    params: dict           # lash-set parameter file content of the person
+    lash_seed: int
+    morphology: dict
+    look: dict
+    camera: dict           # Camera.to_dict()
+    lights: list           # rig lights after rotation / scaling
+    light_target: list
+    light_scale: float
+    exposure_ev: float
+    full_well: float
+    read_noise: float
+    render_seed: int
+
+
+def _u(rng, r):
+    return float(rng.uniform(r[0], r[1])) if r[1] > r[0] else float(r[0])
+
+
+def _rotate_about(points, center, yaw, pitch):
+    """Rotate points (n, 3) about center: yaw about +y, then pitch about +x (deg)."""
+    y, p = np.radians(yaw), np.radians(pitch)
+    ry = np.array([[np.cos(y), 0, np.sin(y)], [0, 1, 0], [-np.sin(y), 0, np.cos(y)]])
+    rx = np.array([[1, 0, 0], [0, np.cos(p), -np.sin(p)], [0, np.sin(p), np.cos(p)]])
+    return (np.asarray(points) - center) @ (ry @ rx).T + center
+
+
+def draw_spec(config, seed, index):
+    """Everything random about sample ``index`` of a run with ``seed``; depends only on
+    (config, seed, index)."""
+    from lashgen.render.rigs import load_rig
+
+    rng = np.random.default_rng([int(seed), int(index)])
+    prior = default_prior() if config["person"]["prior"] is None else load_prior(config["person"]["prior"])
+    params = prior.random_person(rng)
+    e = config["eye"]
+    u = rng.random()
+    aperture = 1.0 - 0.15 * rng.random() if u < e["open"] else (0.5 + 0.1 * rng.normal()) \
+        if u < e["open"] + e["half_closed"] else 0.0
+    morph = Morphology(fissure_width=_u(rng, e["fissure_width"]), fissure_height=_u(rng, e["fissure_height"]),
+                       canthal_tilt=_u(rng, e["canthal_tilt"]), aperture=float(np.clip(aperture, 0, 1)),
+                       pupil_radius=_u(rng, e["pupil_radius"]), side="left" if rng.random() < e["left"] else "right")
+    lk = config["look"]
+    from lashgen.render.textures import skin_tone
+    from lashgen.render.scene import TEXTURE_BANK
+
+    names = sorted(lk["iris"])
+    w = np.array([lk["iris"][n] for n in names], dtype=float)
+    look = {"skin_tone": [float(x) for x in skin_tone(_u(rng, lk["skin_tone"]))],
+            "iris_colour": names[int(rng.choice(len(names), p=w / w.sum()))],
+            "sclera_redness": _u(rng, lk["sclera_redness"]), "texture_variant": int(rng.integers(TEXTURE_BANK)),
+            "lash_model": lk["lash_model"], "lash_longitudinal_roughness": _u(rng, lk["lash_roughness"])}
+    # camera: on a sphere around the (jittered) lid-margin target
+    rig = load_rig(config["lighting"]["rig"])
+    c = config["camera"]
+    target = np.asarray(rig.target, float)
+    jit = rng.normal(size=3)
+    target = target + jit / max(np.linalg.norm(jit), 1e-9) * _u(rng, c["target_jitter"])
+    dist = _u(rng, c["distance"])
+    yaw, pitch, roll = _u(rng, c["yaw"]), _u(rng, c["pitch"]), _u(rng, c["roll"])
+    pos = _rotate_about((target + np.array([0.0, 0.0, dist]))[None], target, yaw, -pitch)[0]
+    up = np.array([np.sin(np.radians(roll)), np.cos(np.radians(roll)), 0.0])
+    img = config["image"]
+    cam = Camera(img["width"], img["height"], _u(rng, c["fov"]), look_at(pos, target, up),
+                 _u(rng, c["aperture_radius"]), dist + _u(rng, c["focus_offset"]), f"sample{index}")
+    lt = config["lighting"]
+    lyaw, lpitch, temp = _u(rng, lt["yaw"]), _u(rng, lt["pitch"]), _u(rng, lt["colour_temperature"])
+    lights = []
+    for light in rig.lights:
+        light = dict(light)
+        if light["type"] == "rectangle":
+            light["position"] = _rotate_about(np.asarray(light["position"], float)[None], rig.target, lyaw,
+                                              -lpitch)[0].tolist()
+        light["colour_temperature"] = float(temp * np.exp(0.05 * rng.normal()))
+        lights.append(light)
+    x = config["exposure"]
+    return SampleSpec(index=int(index), seed=int(seed), params=params.to_dict(), lash_seed=int(rng.integers(2 ** 31)),
+                      morphology=morph.to_dict(), look=look, camera=cam.to_dict(), lights=lights,
+                      light_target=[float(v) for v in rig.target], light_scale=_u(rng, lt["intensity"]),
+                      exposure_ev=_u(rng, x["ev"]), full_well=_u(rng, x["full_well"]),
+                      read_noise=_u(rng, x["read_noise"]), render_seed=int(rng.integers(2 ** 31)))
+
+
+def sample_paths(out_dir, index, *, linear=False, flat=False):
+    """Relative and absolute paths of sample ``index``'s files: ``images/000007.png`` etc.
+    in a dataset, or ``image.png`` etc. directly in out_dir when flat."""
+    stem = f"{index:06d}"
+    keys = dict(FILES)
+    if linear:
+        keys["linear"] = LINEAR
+    if flat:
+        return {k: (f"{k}{ext}", Path(out_dir) / f"{k}{ext}") for k, (_, ext) in keys.items()}
+    return {k: (f"{folder}/{stem}{ext}", Path(out_dir) / folder / f"{stem}{ext}") for k, (folder, ext) in keys.items()}
+
+
+def file_digest(path):
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest(), os.path.getsize(path)
+
+
+def render_spec(spec, config, out_dir, *, timings=None, eye=None, flat=False):
+    """Render one sample and write its files (each atomically). Returns its manifest row.
+    ``eye`` overrides the spec's procedural morphology (e.g. a registered mesh)."""
+    from lashgen.model.params import LashSetParams
+    from lashgen.render.backend import mitsuba
+    from lashgen.render.image import add_sensor_noise, auto_exposure, to_png8, write_exr, write_png
+    from lashgen.render.labels import label_pass, point_visibility
+    from lashgen.render.scene import Look, build_scene, LASH_SAMPLES
+
+    t0 = time.perf_counter()
+    mi = mitsuba()
+    params = LashSetParams.from_dict(spec.params)
+    eye = eye if eye is not None else build_eye_region(Morphology.from_dict(spec.morphology))
+    lashes = sample_lashes(params, eye, spec.lash_seed)
+    cam = Camera.from_dict(spec.camera)
+    look = Look(**spec.look)
+    img = config["image"]
+    workdir = Path(out_dir) / ".work" / f"{os.getpid()}"
+    workdir.mkdir(parents=True, exist_ok=True)
+    scene, info = build_scene(mi, eye, lashes, [cam], spec.lights, look, spp=img["spp"], max_depth=img["max_depth"],
+                              light_scale=spec.light_scale, target=spec.light_target, workdir=str(workdir))
+    t1 = time.perf_counter()
+    linear = np.asarray(mi.render(scene, spp=img["spp"], seed=spec.render_seed), dtype=np.float32)
+    t2 = time.perf_counter()
+    labels = label_pass(mi, scene, info, cam, subsamples=img["label_samples"], seed=spec.render_seed)
+    pts, _ = lashes.curves(LASH_SAMPLES)
+    vis, uv, depth = point_visibility(mi, scene, info, cam, pts)
+    t3 = time.perf_counter()
+    rng = np.random.default_rng([spec.seed, spec.index, 1])
+    exposed = linear * auto_exposure(linear) * 2.0 ** spec.exposure_ev
+    noisy = add_sensor_noise(exposed, rng, full_well=spec.full_well, read_noise=spec.read_noise)
+    paths = sample_paths(out_dir, spec.index, linear=img["exr"], flat=flat)
+    for _, p in paths.values():
+        p.parent.mkdir(parents=True, exist_ok=True)
+    write_png(paths["image"][1], to_png8(noisy))
+    write_png(paths["matte"][1], np.round(labels.alpha * 65535).astype(np.uint16))
+    write_png(paths["instances"][1], labels.instances)
+    write_png(paths["classes"][1], labels.classes)
+    write_exr(paths["depth"][1], {"Z": labels.depth})
+    if img["exr"]:
+        write_exr(paths["linear"][1], {"RGB": exposed})
+    meta = {
+        "version": 1, "index": spec.index, "seed": spec.seed,
+        "camera": cam.to_dict(), "spec": asdict(spec),
+        "labels": {"matte": "16-bit PNG, alpha = value / 65535 (fractional lash coverage)",
+                   "instances": "16-bit PNG, 0 = no lash, lash i -> i + 1",
+                   "classes": "8-bit PNG, 0 none, 1 upper lash, 2 lower lash",
+                   "depth": "EXR channel Z, mm along the view axis, 0 = nothing"},
+        "lashes": [{"id": i + 1, "eyelid": "upper" if lashes.eyelid[i] == 0 else "lower",
+                    "params": lashes.params_of(i),
+                    "root": {"xy": uv[i, 0].round(3).tolist(), "depth": round(float(depth[i, 0]), 4),
+                             "visible": bool(vis[i, 0])},
+                    "tip": {"xy": uv[i, -1].round(3).tolist(), "depth": round(float(depth[i, -1]), 4),
+                            "visible": bool(vis[i, -1])},
+                    "centerline": {"xy": uv[i].round(3).tolist(), "visible": vis[i].astype(int).tolist(),
+                                   "points_mm": pts[i].round(5).tolist()}}
+                   for i in range(len(lashes))],
+    }
+    atomic_write_text(paths["meta"][1], json.dumps(meta, separators=(",", ":")) + "\n")
+    t4 = time.perf_counter()
+    if timings is not None:
+        timings.update(build=t1 - t0, render=t2 - t1, labels=t3 - t2, write=t4 - t3, total=t4 - t0)
+    row = {"index": spec.index, "seed": spec.seed}
+    files = {}
+    for key, (rel, absolute) in paths.items():
+        row[key] = rel
+        digest, size = file_digest(absolute)
+        files[key] = {"size": size, "sha256": digest}
+    row["files"] = files
+    row["lashes"] = len(lashes)
+    return row
