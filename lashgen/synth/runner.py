@@ -30,7 +30,8 @@ def _worker(config, seed, out_dir, tasks, results, threads):
     os.environ["LASHGEN_THREADS"] = str(threads)
     from lashgen.synth.sample import draw_spec, render_spec
 
-    crash = os.environ.get("LASHGEN_TEST_CRASH_INDEX")  # test hook: die hard on this index once
+    crash = os.environ.get("LASHGEN_TEST_CRASH_INDEX")  # test hooks: die hard on this index once,
+    fail = os.environ.get("LASHGEN_TEST_FAIL_INDEX")  # or fail to write this index (disk full)
     while True:
         try:
             index = tasks.get(timeout=1.0)
@@ -44,6 +45,8 @@ def _worker(config, seed, out_dir, tasks, results, threads):
                 if not marker.exists():
                     marker.write_text("x")
                     os.abort()
+            if fail is not None and int(fail) == index:
+                raise OSError(28, "No space left on device")
             row = render_spec(draw_spec(config, seed, index), config, out_dir)
             results.put(("done", index, row))
         except BaseException as e:  # report and let the coordinator decide

@@ -1,0 +1,108 @@
+"""Labels agree with the image: matte vs RGB, instance ids vs projected centre lines,
+keypoints on lash pixels, depth vs geometry."""
+
+import numpy as np
+import pytest
+
+from lashgen.render.labels import label_pass, point_visibility
+from lashgen.render.scene import LASH_SAMPLES, Look, build_scene
+
+
+@pytest.fixture(scope="module")
+def sharp(mi, eye, lashes, studio, tmp_path_factory):
+    cam = studio.cameras_at(400, 300)[0]
+    cam.aperture_radius = 0.0
+    scene, info = build_scene(mi, eye, lashes, [cam], studio.lights, Look(), spp=4, target=studio.target,
+                              workdir=str(tmp_path_factory.mktemp("sharp")))
+    lab = label_pass(mi, scene, info, cam, subsamples=16)
+    pts, _ = lashes.curves(LASH_SAMPLES)
+    vis, uv, depth = point_visibility(mi, scene, info, cam, pts)
+    return lab, vis, uv, depth
+
+
+def neighbourhood(img, uv, r=1):
+    x, y = np.floor(uv[..., 0]).astype(int), np.floor(uv[..., 1]).astype(int)
+    h, w = img.shape
+    out = []
+    for dy in range(-r, r + 1):
+        for dx in range(-r, r + 1):
+            out.append(img[np.clip(y + dy, 0, h - 1), np.clip(x + dx, 0, w - 1)])
+    return np.stack(out, axis=-1)
+
+
+def test_matte_agrees_with_the_rgb_render(mi, eye, lashes, studio, tmp_path):
+    """White lashes over the same scene without lashes: where the image gets brighter a
+    lash must be in the matte, and where the matte is solid the image must change."""
+    white = lashes.subset(np.ones(len(lashes), bool))
+    white.albedo[:] = 0.95
+    cam = studio.cameras_at(200, 150)[0]
+    look = Look(lash_model="diffuse")
+    kw = dict(spp=64, target=studio.target, workdir=str(tmp_path))
+    with_l, info = build_scene(mi, eye, white, [cam], studio.lights, look, **kw)
+    without, _ = build_scene(mi, eye, white, [cam], studio.lights, look, include_lashes=False, **kw)
+    a = np.asarray(mi.render(with_l, seed=3)).mean(axis=2)
+    b = np.asarray(mi.render(without, seed=3)).mean(axis=2)
+    alpha = label_pass(mi, with_l, info, cam, subsamples=64).alpha
+    scale = np.percentile(b, 99)
+    brighter = (a - b) / scale > 0.08
+    assert brighter.sum() > 200
+    assert (alpha[brighter] > 0).mean() > 0.97  # visible lashes are in the matte
+    solid = (alpha > 0.5) & (b < 0.5 * scale)  # solid lash over a darker background (not sclera)
+    assert solid.sum() > 50
+    assert (np.abs(a - b)[solid] / scale > 0.03).mean() > 0.95  # and matte lashes are visible
+    # coverage agrees in amount, not just in support
+    assert alpha[brighter].mean() > 0.3
+
+
+def test_matte_is_fractional(small_scene, mi):
+    scene, info, cam = small_scene
+    alpha = label_pass(mi, scene, info, cam, subsamples=16).alpha
+    vals = np.unique(alpha)
+    assert alpha.min() == 0 and 0 < alpha.max() <= 1
+    assert len(vals) > 8  # not a thresholded mask
+
+
+def test_instance_ids_follow_the_projected_centre_lines(sharp, lashes):
+    lab, vis, uv, _ = sharp
+    ids = np.arange(1, len(lashes) + 1)[:, None] * np.ones(LASH_SAMPLES, int)
+    sel = vis.copy()
+    sel[:, :4] = False  # the dense root region is shared by neighbours
+    hood = neighbourhood(lab.instances, uv[sel])
+    own = (hood == ids[sel][:, None]).any(axis=1)
+    assert sel.sum() > 1000
+    assert own.mean() > 0.95
+    centre = lab.instances[np.floor(uv[sel][:, 1]).astype(int), np.floor(uv[sel][:, 0]).astype(int)]
+    assert (centre == ids[sel]).mean() > 0.6
+    # classes follow the lash's eyelid
+    cls = lab.classes[lab.instances > 0]
+    lid = lashes.eyelid[lab.instances[lab.instances > 0].astype(int) - 1] + 1
+    assert np.array_equal(cls, lid)
+
+
+def test_keypoints_land_on_lash_pixels(sharp, lashes):
+    lab, vis, uv, _ = sharp
+    for j in (0, LASH_SAMPLES - 1):  # roots and tips
+        sel = vis[:, j]
+        assert sel.mean() > 0.5
+        hood = neighbourhood(lab.alpha, uv[sel, j])
+        assert (hood.max(axis=1) > 0).mean() > 0.97
+
+
+def test_hidden_points_are_not_visible(sharp, lashes):
+    """Centre-line points behind the eye region (e.g. a lash root seen from behind the
+    lid) are flagged invisible, and no visible point projects outside the image."""
+    lab, vis, uv, depth = sharp
+    inside = (uv[..., 0] >= 0) & (uv[..., 0] < 400) & (uv[..., 1] >= 0) & (uv[..., 1] < 300)
+    assert not (vis & ~inside).any()
+    assert vis.mean() > 0.8
+
+
+def test_depth_matches_the_geometry(sharp, lashes):
+    lab, vis, uv, depth = sharp
+    ids = np.arange(1, len(lashes) + 1)[:, None] * np.ones(LASH_SAMPLES, int)
+    x, y = np.floor(uv[..., 0]).astype(int), np.floor(uv[..., 1]).astype(int)
+    ok = vis & (lab.instances[np.clip(y, 0, 299), np.clip(x, 0, 399)] == ids) & (lab.alpha[np.clip(y, 0, 299),
+                                                                                      np.clip(x, 0, 399)] > 0.99)
+    assert ok.sum() > 50
+    d = lab.depth[y[ok], x[ok]]
+    assert np.median(np.abs(d - depth[ok])) < 0.1  # mm

@@ -1,0 +1,40 @@
+import json
+
+import pytest
+
+from lashgen.errors import LashgenError
+from lashgen.synth.config import defaults, load_config, validate
+
+
+def test_defaults_are_valid_and_complete():
+    cfg = validate({})
+    assert cfg == defaults()
+    assert cfg["image"]["width"] == 640 and cfg["image"]["spp"] == 64
+
+
+def test_partial_config_overrides_only_its_keys(tmp_path):
+    p = tmp_path / "c.json"
+    p.write_text(json.dumps({"version": 1, "camera": {"yaw": [-5, 5]}, "look": {"lash_model": "diffuse"}}))
+    cfg = load_config(p)
+    assert cfg["camera"]["yaw"] == [-5.0, 5.0] and cfg["camera"]["pitch"] == defaults()["camera"]["pitch"]
+    assert cfg["look"]["lash_model"] == "diffuse"
+
+
+@pytest.mark.parametrize("cfg,message", [
+    ({"camera": {"yaw": [10, -10]}}, r"c.json: camera.yaw: low 10 is above high -10"),
+    ({"camera": {"yaw": [-100, 10]}}, r"camera.yaw: \[-100, 10\] is outside the allowed range \[-80, 80\]"),
+    ({"camera": {"zoom": 2}}, r"camera.zoom: unknown key \(allowed: distance"),
+    ({"lens": {}}, r"c.json: lens: unknown section"),
+    ({"image": {"spp": 0}}, r"image.spp: 0 is outside the allowed range \[1, 65536\]"),
+    ({"image": {"width": 64.5}}, r"image.width: 64.5 must be a whole number"),
+    ({"image": {"exr": 1}}, r"image.exr: 1 must be true or false"),
+    ({"look": {"lash_model": "fur"}}, r"look.lash_model: 'fur' is not hair or diffuse"),
+    ({"look": {"iris": {"purple": 1}}}, r"look.iris: must map colours"),
+    ({"eye": {"open": 0.9, "half_closed": 0.5}}, r"eye.open \+ eye.half_closed: must not exceed 1"),
+    ({"version": 3}, r"version: 3 is not supported"),
+])
+def test_bad_configs_name_file_key_and_range(tmp_path, cfg, message):
+    p = tmp_path / "c.json"
+    p.write_text(json.dumps(cfg))
+    with pytest.raises(LashgenError, match=message):
+        load_config(p)

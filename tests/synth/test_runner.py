@@ -1,0 +1,160 @@
+"""``lashgen synth`` end to end: manifest, resume after a kill, a crashing worker,
+``lashgen verify`` on good and damaged datasets."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from lashgen.synth.manifest import read_rows
+from lashgen.synth.verify import verify_dataset
+
+TINY = ["--width", "64", "--height", "48", "--spp", "2"]
+
+
+def synth(out, n, *extra, env=None, **kw):
+    cmd = [sys.executable, "-m", "lashgen.cli", "synth", "--n", str(n), "--out", str(out), "--quiet", *TINY, *extra]
+    return subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, **(env or {})}, **kw)
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ds") / "d"
+    r = synth(out, 3, "--seed", "2")
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+def test_manifest_rows_and_files(dataset):
+    rows, problems = read_rows(dataset)
+    assert not problems and sorted(r["index"] for r in rows) == [0, 1, 2]
+    for r in rows:
+        assert r["seed"] == 2
+        for key in ("image", "matte", "instances", "depth", "meta"):
+            assert (dataset / r[key]).exists() and r["files"][key]["size"] == (dataset / r[key]).stat().st_size
+            assert len(r["files"][key]["sha256"]) == 64
+    assert verify_dataset(dataset) == []
+
+
+def test_rerun_of_a_finished_dataset_does_nothing(dataset):
+    before = (dataset / "manifest.jsonl").read_bytes()
+    r = synth(dataset, 3, "--seed", "2")
+    assert r.returncode == 0 and (dataset / "manifest.jsonl").read_bytes() == before
+
+
+def test_changed_settings_are_refused(dataset):
+    r = synth(dataset, 3, "--seed", "3")
+    assert r.returncode == 2 and "other settings" in r.stderr and "seed" in r.stderr
+
+
+def test_kill_and_resume_finishes_exactly_n(tmp_path):
+    out = tmp_path / "d"
+    cmd = [sys.executable, "-m", "lashgen.cli", "synth", "--n", "5", "--out", str(out), "--quiet", *TINY]
+    p = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 240
+    while time.time() < deadline:  # kill as soon as the first sample has landed
+        rows, _ = read_rows(out) if (out / "manifest.jsonl").exists() else ([], [])
+        if len(rows) >= 1:
+            break
+        time.sleep(0.2)
+    os.killpg(p.pid, signal.SIGKILL)
+    p.wait()
+    rows, _ = read_rows(out)
+    assert 1 <= len(rows) < 5
+    r = synth(out, 5)
+    assert r.returncode == 0, r.stderr
+    rows, problems = read_rows(out)
+    assert not problems and sorted(x["index"] for x in rows) == list(range(5))
+    assert verify_dataset(out) == []
+
+
+def test_a_crashing_worker_is_replaced_and_its_sample_retried(tmp_path):
+    out = tmp_path / "d"
+    r = synth(out, 3, env={"LASHGEN_TEST_CRASH_INDEX": "1"})
+    assert r.returncode == 0, r.stderr
+    assert "worker for sample 1 died" in r.stderr and "retrying" in r.stderr
+    rows, _ = read_rows(out)
+    assert sorted(x["index"] for x in rows) == [0, 1, 2]
+    for p in out.glob(".crashed-*"):
+        p.unlink()
+    assert verify_dataset(out) == []
+
+
+def test_verify_finds_damage(dataset, tmp_path):
+    import shutil
+
+    d = tmp_path / "copy"
+    shutil.copytree(dataset, d)
+    rows, _ = read_rows(d)
+    img = d / rows[0]["image"]
+    data = bytearray(img.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    img.write_bytes(bytes(data))
+    (d / rows[1]["matte"]).unlink()
+    (d / "images" / "000099.png").write_bytes(b"x")
+    (d / "images" / ".000005.png.abc.part").write_bytes(b"x")
+    depth = d / rows[2]["depth"]
+    depth.write_bytes(depth.read_bytes()[:-10])
+    with open(d / "manifest.jsonl", "a") as f:
+        f.write(json.dumps(rows[0]) + "\n" + '{"index": 7, "ima')
+    problems = "\n".join(verify_dataset(d))
+    assert "000000.png does not match its sha256" in problems
+    assert f"matte file {rows[1]['matte']} is missing" in problems
+    assert "images/000099.png: orphaned file" in problems
+    assert "partial file" in problems
+    assert f"{rows[2]['depth']} has" in problems
+    assert "index 0: appears twice" in problems
+    assert "truncated last line" in problems
+    r = subprocess.run([sys.executable, "-m", "lashgen.cli", "verify", str(d)], capture_output=True, text=True)
+    assert r.returncode == 1 and "problems" in r.stderr
+
+
+def test_a_failing_sample_is_reported_and_the_others_finish(tmp_path):
+    out = tmp_path / "d"
+    r = synth(out, 3, env={"LASHGEN_TEST_FAIL_INDEX": "2"})
+    assert r.returncode == 1
+    assert "sample 2: failed (OSError: [Errno 28] No space left on device)" in r.stderr
+    assert "2 of 3 samples finished, 1 failed" in r.stderr
+    rows, _ = read_rows(out)
+    assert sorted(x["index"] for x in rows) == [0, 1]
+    assert verify_dataset(out) == []
+    r = synth(out, 3)  # the disk has room again: the rerun fills the gap
+    assert r.returncode == 0 and sorted(x["index"] for x in read_rows(out)[0]) == [0, 1, 2]
+
+
+def test_manifest_append_never_leaves_a_partial_row(tmp_path, monkeypatch):
+    from lashgen.synth import manifest
+
+    manifest.append_row(tmp_path, {"index": 0})
+    size = (tmp_path / "manifest.jsonl").stat().st_size
+    real_write = os.write
+
+    def short_write(fd, data):
+        real_write(fd, data[:5])
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "write", short_write)
+    with pytest.raises(OSError):
+        manifest.append_row(tmp_path, {"index": 1})
+    monkeypatch.setattr(os, "write", real_write)
+    assert (tmp_path / "manifest.jsonl").stat().st_size == size
+    assert [r["index"] for r in read_rows(tmp_path)[0]] == [0]
+
+
+def test_atomic_writes_keep_the_old_file_on_failure(tmp_path, monkeypatch):
+    from lashgen import fileio
+
+    p = tmp_path / "x.txt"
+    fileio.atomic_write_text(p, "old")
+
+    def boom(*a, **k):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", boom)
+    with pytest.raises(OSError):
+        fileio.atomic_write_text(p, "new content")
+    assert p.read_text() == "old" and list(tmp_path.iterdir()) == [p]

@@ -1,0 +1,70 @@
+"""A sample depends only on (seed, index): drawn specs, labels and parameters repeat."""
+
+import json
+from dataclasses import asdict
+
+import numpy as np
+import pytest
+
+from lashgen.render.image import read_exr, read_png
+from lashgen.synth.config import defaults
+from lashgen.synth.sample import draw_spec, render_spec
+
+
+def tiny_config():
+    cfg = defaults()
+    cfg["image"].update(width=96, height=72, spp=2, label_samples=4)
+    return cfg
+
+
+def test_specs_depend_only_on_seed_and_index():
+    cfg = tiny_config()
+    a, b = draw_spec(cfg, 5, 17), draw_spec(cfg, 5, 17)
+    assert asdict(a) == asdict(b)
+    others = [draw_spec(cfg, 5, i) for i in range(6)] + [draw_spec(cfg, 6, 17)]
+    assert len({json.dumps(asdict(s)["camera"]) for s in others}) == len(others)
+    # the draws vary what the issue lists
+    looks = {s.look["iris_colour"] for s in [draw_spec(cfg, 0, i) for i in range(30)]}
+    assert len(looks) >= 3
+
+
+def test_specs_respect_the_config_ranges():
+    cfg = tiny_config()
+    cfg["camera"]["fov"] = [12.0, 12.5]
+    cfg["eye"]["fissure_width"] = [25.0, 25.5]
+    for i in range(20):
+        s = draw_spec(cfg, 1, i)
+        assert 12.0 <= s.camera["fov"] <= 12.5
+        assert 25.0 <= s.morphology["fissure_width"] <= 25.5
+
+
+@pytest.fixture(scope="module")
+def rendered_twice(tmp_path_factory):
+    cfg = tiny_config()
+    a, b = tmp_path_factory.mktemp("a"), tmp_path_factory.mktemp("b")
+    ra = render_spec(draw_spec(cfg, 3, 4), cfg, a)
+    rb = render_spec(draw_spec(cfg, 3, 4), cfg, b)
+    return a, b, ra, rb
+
+
+def test_rerendering_reproduces_labels_and_parameters(rendered_twice):
+    a, b, ra, rb = rendered_twice
+    for key in ("matte", "instances", "classes"):
+        assert np.array_equal(read_png(a / ra[key]), read_png(b / rb[key])), key
+    assert np.array_equal(read_exr(a / ra["depth"])["Z"], read_exr(b / rb["depth"])["Z"])
+    ma, mb = (json.loads((d / r["meta"]).read_text()) for d, r in ((a, ra), (b, rb)))
+    assert ma["lashes"] == mb["lashes"] and ma["camera"] == mb["camera"]
+    ia, ib = read_png(a / ra["image"]).astype(int), read_png(b / rb["image"]).astype(int)
+    assert np.abs(ia - ib).mean() < 1.0  # RGB: same seed (parallel accumulation may differ in the last bit)
+
+
+def test_meta_holds_cameras_keypoints_and_parameters(rendered_twice):
+    a, _, ra, _ = rendered_twice
+    meta = json.loads((a / ra["meta"]).read_text())
+    assert set(meta["camera"]) >= {"K", "world_to_camera", "to_world", "fov", "aperture_radius", "focus_distance"}
+    lash = meta["lashes"][0]
+    assert set(lash) >= {"id", "eyelid", "params", "root", "tip", "centerline"}
+    assert len(lash["centerline"]["xy"]) == len(lash["centerline"]["visible"]) == 16
+    assert set(lash["params"]) >= {"u", "v", "length", "curvature", "yaw", "pitch", "roll", "thickness"}
+    inst = read_png(a / ra["instances"])
+    assert inst.dtype == np.uint16 and inst.max() <= len(meta["lashes"])
