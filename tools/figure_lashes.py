@@ -19,7 +19,7 @@ from lashgen.eye import default_eye  # noqa: E402
 from lashgen.model import default_params, sample_lashes  # noqa: E402
 
 COLOURS = {"skin": (0.86, 0.70, 0.62), "sclera": (0.93, 0.92, 0.90), "conjunctiva": (0.86, 0.62, 0.60),
-           "iris": (0.35, 0.45, 0.55), "pupil": (0.05, 0.05, 0.05), "cornea": None}
+           "iris": (0.35, 0.45, 0.55), "pupil": (0.05, 0.05, 0.05), "cornea": None, "tear": None}
 
 
 def draw(ax, eye, lashes, view, light, *, cut=None):

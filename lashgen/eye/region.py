@@ -274,7 +274,8 @@ def _skin_lid(m, lid, margin_grid, n_rings):
     s = np.linspace(0, 1, n_u)
     phi = np.pi * (1 - s) if lid == "upper" else np.pi * (1 + s)
     center = np.array([0.0, 1.0])
-    border = center + np.stack([34.0 * np.cos(phi), 28.0 * np.sin(phi)], axis=1)
+    # far enough out that oblique close-ups never see the edge of the region
+    border = center + np.stack([56.0 * np.cos(phi), 46.0 * np.sin(phi)], axis=1)
     f = (np.arange(1, n_rings + 1) / n_rings) ** 1.8
     xy = a2[:, None] + f[None, :, None] * (border - a2)[:, None]  # (n_u, K, 2)
     x, y = xy[..., 0], xy[..., 1]
@@ -291,7 +292,7 @@ def _skin_lid(m, lid, margin_grid, n_rings):
         crease_y = np.interp(x, open_upper[:, 0], open_upper[:, 1]) + 7.0 * np.sin(np.pi * tx) ** 0.6 + 0.8
         dy = y - crease_y
         w = np.sin(np.pi * tx) ** 2
-        z += w * (-0.7 * np.exp(-(dy / 1.1) ** 2) + 0.45 * np.exp(-((dy - 2.4) / 2.2) ** 2))
+        z += w * (-0.9 * np.exp(-(dy / 0.8) ** 2) + 0.25 * np.exp(-((dy - 1.8) / 1.5) ** 2))
     else:
         # a soft lower-lid crease, fading out towards the corners
         w = np.sin(np.pi * s)[:, None] ** 2
@@ -299,6 +300,31 @@ def _skin_lid(m, lid, margin_grid, n_rings):
     rings = np.concatenate([xy, z[..., None]], axis=2)
     grid = np.concatenate([margin_grid, rings], axis=1)  # (n_u, n_v + K, 3)
     return grid
+
+
+def _tear_meniscus(margin_grid, radius, name):
+    """A thin tube of tear fluid along a lid's posterior margin (where lid meets eyeball),
+    tapering to nothing at the corners: the wet bright line seen along real lid margins."""
+    post = margin_grid[:, 0]
+    nxt = margin_grid[:, 1]
+    n_u = len(post)
+    tangent = np.gradient(post, axis=0)
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
+    across = nxt - post
+    across -= np.einsum("ij,ij->i", across, tangent)[:, None] * tangent
+    across /= np.maximum(np.linalg.norm(across, axis=1, keepdims=True), 1e-12)
+    other = np.cross(tangent, across)
+    r = radius * np.sin(np.pi * np.linspace(0, 1, n_u)) ** 0.5
+    theta = np.linspace(0, 2 * np.pi, 9)[:-1]
+    ring = np.cos(theta)[None, :, None] * across[:, None] + np.sin(theta)[None, :, None] * other[:, None]
+    verts = (post[:, None] + 0.6 * r[:, None, None] * across[:, None] + r[:, None, None] * ring).reshape(-1, 3)
+    a = (np.arange(n_u - 1)[:, None] * 8 + np.arange(8)[None]).ravel()
+    b = (np.arange(n_u - 1)[:, None] * 8 + (np.arange(8)[None] + 1) % 8).ravel()
+    faces = np.concatenate([np.stack([a, b, b + 8], 1), np.stack([a, b + 8, a + 8], 1)])
+    center = post.mean(axis=0)
+    d = verts - np.repeat(post, 8, axis=0)
+    faces = _outward_orientation(verts, faces, d + 1e-9 * (verts - center))
+    return Mesh(name, verts, faces, None, "tear")
 
 
 def _conjunctiva_mesh(m, n_u, n_v):
@@ -401,7 +427,7 @@ def build_eye_region(morphology=None, *, detail=2):
     detail = int(detail)
     if detail < 1:
         raise ValueError(f"detail must be >= 1, got {detail}")
-    n_u, n_v, n_rings = 64 * detail, 6, 22 * detail
+    n_u, n_v, n_rings = 64 * detail, 6, 28 * detail
     meshes = _globe_meshes(m, detail)
     meshes["conjunctiva"] = _conjunctiva_mesh(m, 40 * detail, 10)
     implantation, skin_parts, landmarks, skin_ids = {}, [], {}, {}
@@ -418,6 +444,7 @@ def build_eye_region(morphology=None, *, detail=2):
         skin_ids[lid] = offset + (np.arange(n_u)[:, None] * width + np.arange(n_v)[None, :]).ravel()
         offset += skin.shape[0] * width
         landmarks[f"{lid}_margin"] = grid[:, -1].copy()
+        meshes[f"tear_{lid}"] = _tear_meniscus(grid, 0.22 if lid == "lower" else 0.12, f"tear_{lid}")
     # skin: both lids; orient faces outward (towards +z on average)
     verts, faces, off = [], [], 0
     for g in skin_parts:

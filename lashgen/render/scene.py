@@ -103,7 +103,7 @@ def material_dicts(mi, look):
     skin = {"type": "principled", "base_color": _bitmap(mi, np.clip(mod * tone, 0, 1)),
             "roughness": _bitmap(mi, np.clip(rough * look.skin_roughness, 0.05, 1.0), raw=True),
             "specular": 0.35, "sheen": 0.2}
-    skin = {"type": "bumpmap", "arbitrary": _bitmap(mi, height, raw=True), "scale": 0.002, "bsdf": skin}
+    skin = {"type": "bumpmap", "arbitrary": _bitmap(mi, height, raw=True), "scale": 0.015, "bsdf": skin}
     sclera = _sclera_bank(v).copy()
     if look.sclera_redness != 0.3:  # re-tint the veins: pull red towards white or deeper red
         sclera[..., 1:] *= (1.0 - 0.15 * (look.sclera_redness - 0.3))
@@ -116,7 +116,14 @@ def material_dicts(mi, look):
         "iris": {"type": "principled", "base_color": _bitmap(mi, _iris_bank(look.iris_colour, v)),
                  "roughness": 0.6, "specular": 0.3},
         "pupil": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.004, 0.004, 0.004]}},
-        "cornea": {"type": "dielectric", "int_ior": 1.376, "ext_ior": 1.0},
+        # a slightly rough dielectric: light sources reflected in the cornea (catchlights)
+        # then come from light sampling, not from rare specular bounces, so they render
+        # without speckle; alpha 0.02 blurs the iris by well under a pixel
+        "cornea": {"type": "roughdielectric", "distribution": "ggx", "alpha": 0.02, "int_ior": 1.376,
+                   "ext_ior": 1.0},
+        # tear meniscus: a wet, glossy film over pink tissue
+        "tear": {"type": "principled", "base_color": {"type": "rgb", "value": [0.55, 0.30, 0.27]},
+                 "roughness": 0.04, "specular": 0.6, "clearcoat": 1.0, "clearcoat_gloss": 1.0},
     }
 
 

@@ -40,8 +40,8 @@ def fbm(rng, shape, base_cells, *, octaves=5, gain=0.5, periodic_x=False, aspect
 # reflectance (Fitzpatrick types I-VI): the red channel dominates, darker tones are more
 # saturated.
 SKIN_TONES = np.array([
-    [0.62, 0.43, 0.35], [0.55, 0.36, 0.28], [0.45, 0.28, 0.20],
-    [0.33, 0.19, 0.12], [0.21, 0.11, 0.07], [0.11, 0.06, 0.04]], dtype=np.float32)
+    [0.60, 0.45, 0.39], [0.52, 0.37, 0.31], [0.42, 0.28, 0.21],
+    [0.31, 0.19, 0.13], [0.19, 0.11, 0.075], [0.10, 0.058, 0.042]], dtype=np.float32)
 
 IRIS_COLOURS = {  # (stroma base, fibre highlight) linear RGB
     "brown": ([0.08, 0.035, 0.012], [0.20, 0.10, 0.04]),
@@ -61,36 +61,49 @@ def skin_tone(t):
 
 
 def skin_textures(rng, tone, *, size=1024, margin_mask=None):
-    """Skin albedo (h, w, 3), roughness (h, w) and bump height (h, w) maps.
+    """Skin albedo (h, w, 3), roughness (h, w) and bump height (h, w) maps (80 mm across).
 
     tone : (3,) base albedo; margin_mask : optional (h, w) in [0, 1], 1 at the lid margins
     (thin, redder skin there).
     """
     shape = (size, size)
     low = fbm(rng, shape, 3, octaves=3)
-    mid = fbm(rng, shape, 24, octaves=3)
-    # redness blotches and melanin mottling modulate the channels differently
-    red = np.clip(0.5 + 0.25 * low, 0, 1)
+    mid = fbm(rng, shape, 20, octaves=3)
+    fine = fbm(rng, shape, 90, octaves=2)
+    # haemoglobin (redness) and melanin (brown) vary on different scales
+    red = fbm(rng, shape, 6, octaves=3)
+    mel = fbm(rng, shape, 14, octaves=3)
     albedo = np.empty(shape + (3,), np.float32)
-    albedo[..., 0] = tone[0] * (1 + 0.06 * low + 0.04 * mid)
-    albedo[..., 1] = tone[1] * (1 + 0.04 * low + 0.05 * mid - 0.12 * (red - 0.5))
-    albedo[..., 2] = tone[2] * (1 + 0.03 * low + 0.05 * mid - 0.10 * (red - 0.5))
-    # pores: small dark dimples (about 0.1 mm at 80 mm / 1024 px)
-    n_pores = int(size * size / 180)
+    # (redness lowers green and blue; melanin darkens all, blue most)
+    redness = np.clip(red, -1.5, 1.5)
+    albedo[..., 0] = tone[0] * (1 + 0.04 * low - 0.03 * mel + 0.03 * fine)
+    albedo[..., 1] = tone[1] * (1 + 0.04 * low - 0.05 * redness - 0.045 * mel + 0.03 * fine)
+    albedo[..., 2] = tone[2] * (1 + 0.04 * low - 0.045 * redness - 0.06 * mel + 0.03 * fine)
+    # a few freckles / small nevi
+    n_spots = int(rng.integers(0, 40))
+    spots = np.zeros(shape, np.float32)
+    spots[rng.integers(0, size, n_spots), rng.integers(0, size, n_spots)] = rng.uniform(0.5, 1.0, n_spots)
+    spots = cv2.GaussianBlur(spots, (0, 0), 2.0)
+    spots /= max(float(spots.max()), 1e-6)
+    albedo *= (1 - 0.25 * spots)[..., None] ** np.array([1.0, 1.3, 1.5], np.float32)
+    # pores: small dark dimples (about 0.08 mm at 80 mm / 1024 px)
+    n_pores = int(size * size / 120)
     ys, xs = rng.integers(0, size, n_pores), rng.integers(0, size, n_pores)
     pores = np.zeros(shape, np.float32)
     pores[ys, xs] = rng.uniform(0.5, 1.0, n_pores)
-    pores = cv2.GaussianBlur(pores, (0, 0), 0.9)
-    pores /= max(pores.max(), 1e-6)
-    albedo *= (1 - 0.12 * pores)[..., None]
-    # fine wrinkles: stretched noise ridges
-    wr = np.abs(fbm(rng, shape, 10, octaves=4, aspect=(1.0, 0.25)))
-    wrinkles = np.clip(1 - wr * 3.5, 0, 1) ** 3
+    pores = cv2.GaussianBlur(pores, (0, 0), 0.8)
+    pores /= max(float(pores.max()), 1e-6)
+    albedo *= (1 - 0.10 * pores)[..., None]
+    # fine wrinkles: thin ridges of stretched noise in two directions
+    wr = np.minimum(np.abs(fbm(rng, shape, 8, octaves=4, aspect=(1.0, 0.3))),
+                    np.abs(fbm(rng, shape, 8, octaves=4, aspect=(0.35, 1.0))))
+    wrinkles = np.clip(1 - wr * 4.0, 0, 1) ** 3
+    albedo *= (1 - 0.06 * wrinkles)[..., None]
     if margin_mask is not None:
         m = margin_mask[..., None]
         albedo = albedo * (1 - m) + albedo * np.array([1.05, 0.80, 0.80], np.float32) * m
-    height = (-0.6 * pores - 0.4 * wrinkles + 0.15 * mid).astype(np.float32)
-    roughness = np.clip(0.42 + 0.06 * mid - 0.08 * pores, 0.25, 0.6).astype(np.float32)
+    height = (-0.8 * pores - 0.6 * wrinkles + 0.25 * mid + 0.15 * fine).astype(np.float32)
+    roughness = np.clip(0.45 + 0.07 * mid - 0.06 * pores + 0.05 * low, 0.28, 0.65).astype(np.float32)
     return np.clip(albedo, 0, 1).astype(np.float32), roughness, height
 
 
@@ -100,16 +113,18 @@ def sclera_texture(rng, *, size=(512, 1024), vein_density=1.0, redness=0.3):
     h, w = size
     v = np.linspace(0, 1, h, dtype=np.float32)[:, None]
     u = np.linspace(0, 1, w, dtype=np.float32)[None, :]
-    base = np.array([0.78, 0.75, 0.72], np.float32)
+    base = np.array([0.66, 0.63, 0.60], np.float32)
     tint = fbm(rng, (h, w), 6, octaves=4, periodic_x=True)
     alb = np.broadcast_to(base, (h, w, 3)).copy()
     alb *= (1 + 0.03 * tint)[..., None]
-    # yellow-pink towards the back
-    alb *= (1 - np.clip(v * 1.6, 0, 1)[..., None] * np.array([0.05, 0.12, 0.2], np.float32))
+    # yellow-pink and greyer towards the back and the corners (u ~ 0 and ~0.5)
+    alb *= (1 - np.clip(v * 2.2, 0, 1)[..., None] * np.array([0.06, 0.16, 0.24], np.float32))
+    corner = np.exp(-(np.minimum(np.abs(u - 0.5), np.minimum(u, 1 - u)) / 0.12) ** 2)
+    alb *= (1 - 0.10 * (corner * np.clip(v * 4, 0, 1))[..., None] * np.array([0.3, 1.0, 1.0], np.float32))
     # veins: gently wandering vessels from the visible periphery towards the limbus,
     # denser near the corners (phi ~ 0 lateral, ~0.5 medial in u), branching once or twice
     veins = np.zeros((h, w), np.float32)
-    n = int(28 * vein_density)
+    n = int(40 * vein_density)
     corner = np.concatenate([rng.normal(0.0, 0.07, n // 2) % 1.0, rng.normal(0.5, 0.07, n - n // 2) % 1.0])
     starts = [(corner[k] * w, h * rng.uniform(0.18, 0.42), rng.uniform(0.15, 0.5), 1.0) for k in range(n)]
     while starts:
@@ -135,7 +150,6 @@ def sclera_texture(rng, *, size=(512, 1024), vein_density=1.0, redness=0.3):
     veins = np.clip(cv2.GaussianBlur(veins, (0, 0), 0.7) * (0.5 + redness), 0, 0.8)
     vein_col = np.array([0.55, 0.08, 0.07], np.float32)
     alb = alb * (1 - veins[..., None]) + vein_col * veins[..., None]
-    del u
     return np.clip(alb, 0, 1).astype(np.float32)
 
 
