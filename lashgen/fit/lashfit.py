@@ -149,7 +149,8 @@ def closest_arc_length(q, k, length):
 
     The nearest point of a circle is the radial projection of the point's projection on
     the circle's plane: its angle from the start is atan2(k z, 1 - k y) for either sign
-    of k, and the arc length is that angle over k (z for a straight lash).
+    of k, and the arc length is that angle over k (z for a straight lash). The distance
+    along the circle is unimodal, so outside the arc the nearer end is the closest.
 
     Parameters
     ----------
@@ -161,10 +162,16 @@ def closest_arc_length(q, k, length):
     (n, m) float in [0, length]
     """
     k = np.asarray(k, dtype=np.float64)[:, None]
+    length = np.asarray(length, dtype=np.float64)[:, None]
     y, z = q[..., 1], q[..., 2]
+    # the angle k s, on the branch centred on the arc's middle (k L / 2): outside the
+    # arc, the nearer end along the circle is then the one the clamp picks, also for
+    # arcs turning more than half a circle
+    mid = 0.5 * k * length
+    ang = mid + (np.arctan2(k * z, 1.0 - k * y) - mid + np.pi) % (2 * np.pi) - np.pi
     k_safe = np.where(k != 0, k, 1.0)
-    s = np.where(k != 0, np.arctan2(k * z, 1.0 - k * y) / k_safe, z)
-    return np.minimum(np.maximum(s, 0.0), np.asarray(length)[:, None])
+    s = np.where(k != 0, ang / k_safe, z)
+    return np.minimum(np.maximum(s, 0.0), length)
 
 
 def model_frames(frames, yaw, pitch, roll):

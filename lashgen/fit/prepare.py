@@ -116,6 +116,15 @@ def _attribute(strands, name, width):
     return np.concatenate(rows)
 
 
+def _nothing(samples, skipped, n_input):
+    """PreparedStrands with no strand (every one skipped)."""
+    k = int(samples)
+    return PreparedStrands(points=np.empty((0, k, 3)), weight=np.empty((0, k)), eyelid=np.empty(0, dtype=np.int8),
+                           index=np.empty(0, dtype=np.int64), flipped=np.empty(0, dtype=bool), root_gap=np.empty(0),
+                           arc_length=np.empty(0), n_points=np.empty(0, dtype=np.int64),
+                           skipped=sorted(skipped.items()), n_input=n_input)
+
+
 def prepare_strands(strands, eye, *, samples=24, max_gap=2.0, lids="auto", source="strands"):
     """Check, orient and assign strands, and pick the points the fit uses.
 
@@ -172,6 +181,8 @@ def prepare_strands(strands, eye, *, samples=24, max_gap=2.0, lids="auto", sourc
     keep &= arc > 1e-6
 
     sel = ids[keep]
+    if not len(sel):
+        return _nothing(samples, skipped, len(lashes))
     pt_mask = np.repeat(keep, counts[ids])
     flat = flat[pt_mask]
     cnt = counts[sel]
@@ -215,6 +226,8 @@ def prepare_strands(strands, eye, *, samples=24, max_gap=2.0, lids="auto", sourc
     use = ~far
     keep_pts = use[sid]
     cnt_use = cnt[use]
+    if not use.any():
+        return _nothing(samples, skipped, len(lashes))
     idx, weight, total = pick_points(flat[keep_pts], cnt_use, int(samples))
     res = {name: (None if a is None else a[keep_pts][idx]) for name, a in extras.items()}
     return PreparedStrands(points=flat[keep_pts][idx], weight=weight, eyelid=lid[use], index=sel[use],

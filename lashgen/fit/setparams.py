@@ -168,7 +168,8 @@ def von_mises_profiles(u, angles, prior_mean, prior_std, *, prior_weight=0.5):
     sc = profile_lsq(b, np.column_stack([np.sin(rad), np.cos(rad)]),
                      np.column_stack([np.sin(np.radians(prior_mean)), np.cos(np.radians(prior_mean))]),
                      prior_weight=prior_weight)
-    first = np.degrees(np.arctan2(sc[:, 0], sc[:, 1]))
+    # a continuous profile (no jump of 360 between control points)
+    first = np.unwrap(np.degrees(np.arctan2(sc[:, 0], sc[:, 1])), period=360.0)
     rough = b @ first
     delta = _wrap(angles - rough)
     mean = first + profile_lsq(b, delta, _wrap(prior_mean - first), prior_weight=prior_weight)
@@ -177,7 +178,13 @@ def von_mises_profiles(u, angles, prior_mean, prior_std, *, prior_weight=0.5):
     r = 1.0 - profile_lsq(b, one_minus, _vm_one_minus_r(np.radians(prior_std)), prior_weight=prior_weight)
     kappa = a1_inverse(r)
     sigma = np.degrees(1.0 / np.sqrt(np.maximum(kappa, 1e-12)))
-    return _wrap(mean), np.minimum(sigma, max(STD_LIMITS[n] for n in ANGLES))
+    return _recentre(mean), np.minimum(sigma, max(STD_LIMITS[n] for n in ANGLES))
+
+
+def _recentre(profile):
+    """An angle profile shifted by a whole number of turns so its middle lies in
+    [-180, 180] (control points stay continuous: the profile is interpolated linearly)."""
+    return profile - 360.0 * np.round(np.mean(profile) / 360.0)
 
 
 def _vm_one_minus_r(sigma):
@@ -331,7 +338,7 @@ def _clamp(lp):
     for i, name in enumerate(PARAMS):
         lo, hi = MEAN_LIMITS[name]
         if name in ANGLES:
-            lp.mean[i] = _wrap(lp.mean[i])
+            lp.mean[i] = _recentre(lp.mean[i])
         clipped = np.clip(lp.mean[i], lo, hi)
         if not np.allclose(clipped, lp.mean[i]):
             moved.append(f"{name}.mean")
