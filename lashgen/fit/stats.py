@@ -152,15 +152,15 @@ def figure(fits, subjects, *, bandwidth=BANDWIDTH):
     return fig
 
 
-def save_figure(fig, stem):
-    """Write ``stem``.png (150 dpi) and ``stem``.pdf; returns both paths."""
+def save_figure(fig, stem, *, dpi=150):
+    """Write ``stem``.png (``dpi``) and ``stem``.pdf; returns both paths."""
     from pathlib import Path
 
     from lashgen.fileio import atomic_write_bytes
 
     stem = Path(stem)
     paths = []
-    for ext, kw in ((".png", {"dpi": 150}), (".pdf", {})):
+    for ext, kw in ((".png", {"dpi": dpi}), (".pdf", {})):
         buf = io.BytesIO()
         fig.savefig(buf, format=ext[1:], **kw)
         path = stem.with_name(stem.name + ext)
