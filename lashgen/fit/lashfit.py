@@ -354,6 +354,12 @@ def fit_lashes(prepared, eye, *, iterations=30, tolerance=1e-6, gap_scale=GAP_SC
     pts = prepared.points
     n = len(pts)
     lid = prepared.eyelid.astype(np.int8)
+    if n == 0:  # every strand skipped
+        z = np.empty(0)
+        return LashFit(eyelid=lid, index=prepared.index.copy(), u=z, v=z, length=z, curvature=z, yaw=z, pitch=z,
+                       roll=z, rms=z, root_gap=z, flipped=np.empty(0, dtype=bool),
+                       iterations=np.empty(0, dtype=np.int64), converged=np.empty(0, dtype=bool),
+                       skipped=list(prepared.skipped), relabelled=[], n_input=prepared.n_input)
     uv0 = np.empty((n, 2))
     for i, area in enumerate(areas):
         sel = lid == i
