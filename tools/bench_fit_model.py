@@ -12,9 +12,9 @@ Prints
   the outer 3 % of the lid (u < 0.03 or u > 0.97) are left out of the parameter errors
   (the model's base frames flip there, see docs/fit-model.md) but counted in the curve
   error (RMS distance of the true lash to the fitted one, frame independent);
-- the set-parameter round trip: errors of the estimated profiles in units of their
-  sampling standard error, and two-sample KS tests of sets drawn from the estimate
-  against sets drawn from the truth.
+- the set-parameter round trip (clean and noisy strands): errors of the estimated
+  profiles in units of their sampling standard error, and two-sample KS tests of sets
+  drawn from the estimate against sets drawn from the truth.
 """
 
 import os
@@ -31,10 +31,12 @@ from scipy import stats  # noqa: E402
 from lashgen.eye import default_eye  # noqa: E402
 from lashgen.fit.lashfit import THETA, closest_arc_length, fit_lashes, model_frames  # noqa: E402
 from lashgen.fit.prepare import prepare_strands  # noqa: E402
-from lashgen.fit.setparams import estimate_params, support  # noqa: E402
+from lashgen.fit.setparams import (density_standard_errors, estimate_params, profile_standard_errors,  # noqa: E402
+                                   smoothed_density)
 from lashgen.fit.synthetic import arc_points, defective_strands  # noqa: E402
 from lashgen.model import Strands, default_params, default_prior, sample_lashes  # noqa: E402
 from lashgen.model.params import INDEX, LIDS  # noqa: E402
+from lashgen.model.profiles import evaluate  # noqa: E402
 
 CASES = {
     "clean": {},
@@ -148,38 +150,52 @@ def timings(repeat):
 
 
 def round_trip(n_seeds):
+    """Profiles of estimates against their truth, in units of their sampling SE (the
+    density against its smoothed expectation, its smoothing bias shown apart), clean and
+    noisy strands; KS tests of sets drawn from the estimate against sets from the truth."""
     eye = default_eye()
-    print("\nSet-parameter round trip (clean strands, one set each): error / sampling SE per control point,"
-          " median |z| and max |z| over seeds, control points and lids")
-    zs = {}
-    ks_p = []
-    for seed in range(n_seeds):
-        truth = default_params() if seed == 0 else default_prior().random_person(200 + seed)
-        lashes = sample_lashes(truth, eye, seed)
-        est, _ = estimate_params(fit_lashes(prepare_strands(Strands.from_lashset(lashes), eye), eye))
-        for li, lid in enumerate(LIDS):
-            a, b = truth.lid(lid), est.lid(lid)
-            n = np.maximum(support(lashes.u[lashes.eyelid == li]), 1.0)
-            zs.setdefault("density", []).append((b.density - a.density) / (a.density / np.sqrt(n) + 1.0))
-            for name in ("length", "curvature", "v", "yaw", "pitch", "roll"):
-                i = INDEX[name]
-                knots = slice(1, 5) if name == "v" else slice(None)  # v is clamped at the corners
-                zs.setdefault(f"{name} mean", []).append(((b.mean[i] - a.mean[i]) / (a.std[i] / np.sqrt(n)))[knots])
-                zs.setdefault(f"{name} std", []).append(((b.std[i] - a.std[i]) / (a.std[i] / np.sqrt(2 * n)))[knots])
-        x = [sample_lashes(truth, eye, 500 + seed)]
-        y = [sample_lashes(est, eye, 600 + seed)]
-        for li in range(2):
-            for name in ("u", "v", "length", "curvature", "yaw", "pitch", "roll"):
-                ks_p.append(stats.ks_2samp(np.concatenate([getattr(s, name)[s.eyelid == li] for s in x]),
-                                           np.concatenate([getattr(s, name)[s.eyelid == li] for s in y])).pvalue)
-    print("| profile | median abs z | max abs z |")
-    print("|---|---|---|")
-    for k, v in zs.items():
-        a = np.abs(np.concatenate(v))
-        print(f"| {k} | {np.median(a):.2f} | {a.max():.2f} |")
-    ks_p = np.array(ks_p)
-    print(f"\nKS tests, set from estimate vs set from truth ({len(ks_p)} tests): min p = {ks_p.min():.3g}, "
-          f"fraction p < 0.05 = {np.mean(ks_p < 0.05):.3f} (0.05 expected by chance)")
+    print("\nSet-parameter round trip, one set per person (the default and random persons): |error| / sampling SE"
+          " per control point (v: corner control points left out, the lid margin clamps v there);"
+          " median and max over persons, control points and lids")
+    zs, ks_p = {}, {}
+    for case, kw in (("clean", {}), ("noise 0.05 mm", {"noise": 0.05})):
+        for seed in range(n_seeds):
+            truth = default_params() if seed == 0 else default_prior().random_person(200 + seed)
+            lashes = sample_lashes(truth, eye, seed)
+            strands = Strands.from_lashset(lashes) if not kw else defective_strands(lashes, seed, **kw)[0]
+            est, _ = estimate_params(fit_lashes(prepare_strands(strands, eye), eye))
+            for li, lid in enumerate(LIDS):
+                a, b = truth.lid(lid), est.lid(lid)
+                u = lashes.u[lashes.eyelid == li]
+                expected = smoothed_density(a.density, len(u))
+                se = density_standard_errors(a.density, len(u))
+                zs.setdefault(("density", case), []).append(np.abs(b.density - expected) / se)
+                zs.setdefault(("density smoothing bias", case), []).append(np.abs(expected - a.density) / se)
+                for name in ("length", "curvature", "v", "yaw", "pitch", "roll"):
+                    i = INDEX[name]
+                    se_m, se_s = profile_standard_errors(u, evaluate(a.std[i], u))
+                    knots = slice(1, 5) if name == "v" else slice(None)
+                    dm = np.abs((b.mean[i] - a.mean[i] + 180) % 360 - 180)
+                    zs.setdefault((f"{name} mean", case), []).append((dm / se_m)[knots])
+                    zs.setdefault((f"{name} std", case), []).append((np.abs(b.std[i] - a.std[i]) / se_s)[knots])
+            x, y = sample_lashes(truth, eye, 500 + seed), sample_lashes(est, eye, 600 + seed)
+            for li in range(2):
+                for name in ("u", "v", "length", "curvature", "yaw", "pitch", "roll"):
+                    ks_p.setdefault(case, []).append(stats.ks_2samp(getattr(x, name)[x.eyelid == li],
+                                                                    getattr(y, name)[y.eyelid == li]).pvalue)
+    cases = ("clean", "noise 0.05 mm")
+    print("| profile | " + " | ".join(f"{c}: median / max" for c in cases) + " |")
+    print("|---|" + "---|" * len(cases))
+    for name in dict.fromkeys(k for k, _ in zs):
+        cells = []
+        for c in cases:
+            v = np.concatenate(zs[(name, c)])
+            cells.append(f"{np.median(v):.2f} / {v.max():.2f}")
+        print(f"| {name} | " + " | ".join(cells) + " |")
+    for c in cases:
+        p = np.array(ks_p[c])
+        print(f"\nKS tests ({c}), a set drawn from the estimate vs one drawn from the truth, {len(p)} tests: "
+              f"min p = {p.min():.3g}, fraction p < 0.05 = {np.mean(p < 0.05):.3f} (0.05 expected by chance)")
 
 
 def main():

@@ -58,7 +58,10 @@ class LashFit:
     u, v (mm), length (mm), curvature (deg/mm), yaw, pitch, roll (deg) (n,); rms (n,) mm,
     root-mean-square distance of the strand's points to the fitted lash; root_gap (n,) mm, distance from the
     strand's first point to the implantation area; flipped (n,) bool, the strand was
-    stored tip first; iterations (n,) int; converged (n,) bool;
+    stored tip first; iterations (n,) int; converged (n,) bool; theta_sd (n, 7) standard
+    errors of the seven parameters (THETA order, their units) from the fit's residual
+    noise and Jacobian, large where a parameter is barely defined (the roll of a
+    straight lash), None when unknown;
     thickness (n, p) mm, albedo (n, p, 3), melanin (n, p, 2): profiles along each lash
     (root -> tip) estimated from the strand's per-point radius / colour, NaN rows where
     the strand has none, None where no strand has any;
@@ -80,6 +83,7 @@ class LashFit:
     flipped: np.ndarray
     iterations: np.ndarray
     converged: np.ndarray
+    theta_sd: np.ndarray | None = None
     thickness: np.ndarray | None = None
     albedo: np.ndarray | None = None
     melanin: np.ndarray | None = None
@@ -87,7 +91,7 @@ class LashFit:
     relabelled: list = field(default_factory=list)
     n_input: int = 0
 
-    _ROWS = ("eyelid", "index", *THETA, "rms", "root_gap", "flipped", "iterations", "converged",
+    _ROWS = ("eyelid", "index", *THETA, "rms", "root_gap", "flipped", "iterations", "converged", "theta_sd",
              "thickness", "albedo", "melanin")
 
     def __len__(self):
@@ -425,10 +429,13 @@ def fit_lashes(prepared, eye, *, iterations=30, tolerance=1e-6, gap_scale=GAP_SC
         converged[rej[lam[rej] > 1e8]] = True  # no step lowers the cost: a (local) minimum
         active &= ~converged
     r, s = evaluate(all_rows, theta, roots, frames)
+    rms = obj.rms(r)
+    jac, _, _ = _jacobian(areas, lid, all_rows, theta, roots, frames, r, evaluate)
     fit = LashFit(eyelid=lid, index=prepared.index.copy(), u=theta[:, 0], v=theta[:, 1], length=theta[:, 2],
                   curvature=theta[:, 3], yaw=theta[:, 4], pitch=theta[:, 5], roll=theta[:, 6],
-                  rms=obj.rms(r), root_gap=prepared.root_gap.copy(), flipped=prepared.flipped.copy(),
+                  rms=rms, root_gap=prepared.root_gap.copy(), flipped=prepared.flipped.copy(),
                   iterations=its, converged=converged,
+                  theta_sd=_standard_errors(jac, rms, prepared.weight),
                   skipped=list(prepared.skipped), relabelled=list(prepared.relabelled), n_input=prepared.n_input)
     frac = s / np.maximum(theta[:, 2:3], 1e-12)
     if prepared.radius is not None:
@@ -475,6 +482,32 @@ def _jacobian(areas, lid, rows, theta, roots, frames, r, evaluate):
     for j in (4, 5):
         lo[:, j], hi[:, j] = theta[:, j] <= -ANGLE_LIMIT, theta[:, j] >= ANGLE_LIMIT
     return jac, lo, hi
+
+
+def _standard_errors(jac, rms, weight):
+    """(n, 7) standard errors of the fitted parameters.
+
+    The residuals are strand-point offsets scaled by 1/sqrt(k) (k points), so for a
+    coordinate noise sigma the parameters' covariance is sigma^2 / k (J'J)^-1; sigma^2 is
+    estimated from the RMS distance to the arc (two coordinates across the lash) with
+    the 7 fitted parameters taken off the 2k degrees of freedom. Directions the data do
+    not constrain (J'J singular: the roll of a straight lash) get a large error."""
+    k = weight.sum(axis=1)
+    sigma2 = rms ** 2 / 2.0 * (2 * k) / np.maximum(2 * k - 7, 1.0)
+    jtj = np.einsum("nri,nrj->nij", jac, jac)
+    scale = np.sqrt(np.maximum(np.einsum("nii->ni", jtj), 1e-300))
+    norm = jtj / scale[:, :, None] / scale[:, None, :] + 1e-10 * np.eye(7)  # scaled to unit diagonal
+    inv = np.linalg.inv(norm) / scale[:, :, None] / scale[:, None, :]
+    return np.sqrt(np.maximum(np.einsum("nii->ni", inv), 0.0) * (sigma2 / k)[:, None])
+
+
+def conservative_roll_sd(theta_sd, curvature):
+    """(n,) deg: an upper bound on each lash's roll error. Roll is the direction of the
+    curl, as undefined as the curl is small, and the linear error of ``theta_sd`` holds
+    only while |curvature| >> its error (beyond that the error's tails are far heavier):
+    at least the angle 2 sd(curvature) / |curvature| (radians), at most 180 deg."""
+    bound = np.degrees(2.0 * theta_sd[:, 3] / np.maximum(np.abs(curvature), 1e-12))
+    return np.minimum(np.maximum(theta_sd[:, 6], bound), 180.0)
 
 
 def _damped_step(hess, grad, lam, at_lo, at_hi):

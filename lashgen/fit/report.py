@@ -15,6 +15,7 @@ JSON (version 1):
                 "length": [...], "curvature": [...], "yaw": [...], "pitch": [...],
                 "roll": [...], "rms": [...], "root_gap": [...], "flipped": [...],
                 "iterations": [...], "converged": [...],
+                "sd": {"u": [...], ..., "roll": [...]},       # standard errors of the fit
                 "thickness": [[p numbers] or null, ...]}}   # when the strands carry radii
 """
 
@@ -50,6 +51,8 @@ def report_dict(fit, *, strands=None, eye=None, params=None, set_report=None, ti
     lashes["flipped"] = [bool(x) for x in fit.flipped]
     lashes["iterations"] = [int(x) for x in fit.iterations]
     lashes["converged"] = [bool(x) for x in fit.converged]
+    if fit.theta_sd is not None:
+        lashes["sd"] = {name: [_num(x, 4) for x in fit.theta_sd[:, j]] for j, name in enumerate(THETA)}
     if fit.thickness is not None:
         lashes["thickness"] = [None if not np.isfinite(row).all() else [_num(x, 5) for x in row]
                                for row in fit.thickness]
@@ -93,6 +96,13 @@ def fit_from_report(data, *, source="fit report"):
         rows = [r if isinstance(r, list) and len(r) == N_CONTROL else [np.nan] * N_CONTROL
                 for r in lashes["thickness"]]
         thickness = np.asarray(rows, dtype=np.float64).reshape(n, N_CONTROL)
+    theta_sd = None
+    sd = lashes.get("sd")
+    if isinstance(sd, dict) and all(isinstance(sd.get(name), list) and len(sd[name]) == n for name in THETA):
+        try:
+            theta_sd = np.column_stack([np.asarray(sd[name], dtype=np.float64) for name in THETA])
+        except (TypeError, ValueError):
+            raise LashgenError(f"{source}: lashes.sd: must hold numbers") from None
     skipped = [(int(s.get("index", -1)), str(s.get("reason", ""))) for s in data.get("skipped", [])
                if isinstance(s, dict)]
     summary = data.get("summary", {}) if isinstance(data.get("summary"), dict) else {}
@@ -100,7 +110,7 @@ def fit_from_report(data, *, source="fit report"):
                    index=np.asarray(cols["index"], dtype=np.int64), **num,
                    flipped=np.asarray(cols["flipped"], dtype=bool),
                    iterations=np.asarray(cols["iterations"], dtype=np.int64),
-                   converged=np.asarray(cols["converged"], dtype=bool), thickness=thickness,
+                   converged=np.asarray(cols["converged"], dtype=bool), theta_sd=theta_sd, thickness=thickness,
                    skipped=skipped, relabelled=[int(i) for i in data.get("relabelled", [])],
                    n_input=int(summary.get("strands", n + len(skipped))))
 

@@ -31,9 +31,10 @@ import numpy as np
 from scipy.optimize import nnls
 from scipy.special import i0e, i1e, ndtr
 
+from lashgen.fit.lashfit import THETA, conservative_roll_sd
 from lashgen.model.params import (ANGLES, INDEX, LIDS, LashSetParams, LidParams, MEAN_LIMITS, PARAMS,
                                   STD_LIMITS)
-from lashgen.model.profiles import KNOTS, N_CONTROL, integral, segment_weights
+from lashgen.model.profiles import KNOTS, N_CONTROL, integral, inverse_cdf, segment_weights
 
 BANDWIDTH = 0.075  # the paper's 7.5 % of the eyelid length, in u
 GAUSSIAN = ("length", "curvature", "v")
@@ -114,13 +115,14 @@ def hat_basis(x):
     return b
 
 
-def profile_lsq(basis, y, prior, *, prior_weight):
-    """Least-squares control points with a ridge towards ``prior``.
+def profile_lsq(basis, y, prior, *, prior_weight, weights=None):
+    """(Weighted) least-squares control points with a ridge towards ``prior``.
 
-    basis (n, p); y (n,) or (n, c); prior (p,) or (p, c); prior_weight >= 0, in lashes.
-    Returns (p,) or (p, c)."""
-    a = basis.T @ basis + prior_weight * np.eye(N_CONTROL) + 1e-12 * np.eye(N_CONTROL)
-    return np.linalg.solve(a, basis.T @ y + prior_weight * prior)
+    basis (n, p); y (n,) or (n, c); prior (p,) or (p, c); prior_weight >= 0, in lashes;
+    weights (n,) >= 0 or None. Returns (p,) or (p, c)."""
+    bw = basis if weights is None else basis * weights[:, None]
+    a = bw.T @ basis + prior_weight * np.eye(N_CONTROL) + 1e-12 * np.eye(N_CONTROL)
+    return np.linalg.solve(a, bw.T @ y + prior_weight * prior)
 
 
 def support(u):
@@ -128,15 +130,34 @@ def support(u):
     return hat_basis(np.asarray(u, dtype=np.float64)).sum(axis=0)
 
 
-def gaussian_profiles(u, values, prior_mean, prior_std, *, prior_weight=0.5):
+def gaussian_profiles(u, values, prior_mean, prior_std, *, prior_weight=0.5, error_sd=None, weight_sd=None,
+                      iterations=3):
     """Mean and spread profiles (p,) each of a normally distributed lash parameter.
 
     The spread is the square root of the least-squares profile of the squared centred
-    values, times n / (n - p) for the p fitted means."""
+    values, times n / (n - p) for the p fitted means.
+
+    error_sd : (n,) or None, each value's measurement error (the per-lash fit's standard
+        error). Given, the values are x = true + error: each lash is weighted by
+        s^2 / (s^2 + e^2) (1 for an exact value, ~0 for an undefined one) and its
+        squared error is taken off its squared centred value, so the spread is that of
+        the lashes, not of the lashes plus the fit's noise (a few iterations, since the
+        weights need the spread).
+    weight_sd : (n,) or None, the errors the weights use (default ``error_sd``): an upper
+        bound where ``error_sd`` is only a linear estimate with heavy tails."""
     b = hat_basis(u)
     mean = profile_lsq(b, values, prior_mean, prior_weight=prior_weight)
     sq = (values - b @ mean) ** 2 * _dof(len(u))
     var = profile_lsq(b, sq, prior_std ** 2, prior_weight=prior_weight)
+    if error_sd is not None and np.any(error_sd > 0):
+        e2 = np.asarray(error_sd, dtype=np.float64) ** 2
+        ew2 = e2 if weight_sd is None else np.asarray(weight_sd, dtype=np.float64) ** 2
+        for _ in range(int(iterations)):
+            s2 = np.maximum(b @ np.maximum(var, 0.0), 1e-12)
+            w = s2 / (s2 + ew2)
+            mean = profile_lsq(b, values, prior_mean, prior_weight=prior_weight, weights=w)
+            sq = (values - b @ mean) ** 2 * _dof(len(u)) - e2
+            var = profile_lsq(b, sq, prior_std ** 2, prior_weight=prior_weight, weights=w ** 2)
     return mean, np.sqrt(np.maximum(var, 0.0))
 
 
@@ -161,8 +182,13 @@ def a1_inverse(r):
     return k
 
 
-def von_mises_profiles(u, angles, prior_mean, prior_std, *, prior_weight=0.5):
-    """Mean-direction and spread (kappa^-1/2) profiles (p,) of an angle, degrees."""
+def von_mises_profiles(u, angles, prior_mean, prior_std, *, prior_weight=0.5, error_sd=None, weight_sd=None,
+                       iterations=3):
+    """Mean-direction and spread (kappa^-1/2) profiles (p,) of an angle, degrees.
+
+    error_sd, weight_sd : (n,) degrees or None, each angle's measurement error and the
+        error its weight uses, as in ``gaussian_profiles``; each lash's cos(angle - mean)
+        is divided by exp(-e^2 / 2), the mean of cos(error) for a small normal error."""
     b = hat_basis(u)
     rad = np.radians(angles)
     sc = profile_lsq(b, np.column_stack([np.sin(rad), np.cos(rad)]),
@@ -170,12 +196,23 @@ def von_mises_profiles(u, angles, prior_mean, prior_std, *, prior_weight=0.5):
                      prior_weight=prior_weight)
     # a continuous profile (no jump of 360 between control points)
     first = np.unwrap(np.degrees(np.arctan2(sc[:, 0], sc[:, 1])), period=360.0)
-    rough = b @ first
-    delta = _wrap(angles - rough)
-    mean = first + profile_lsq(b, delta, _wrap(prior_mean - first), prior_weight=prior_weight)
-    # local mean resultant length: least-squares profile of cos(angle - mean)
-    one_minus = (1.0 - np.cos(np.radians(angles - b @ mean))) * _dof(len(u))
-    r = 1.0 - profile_lsq(b, one_minus, _vm_one_minus_r(np.radians(prior_std)), prior_weight=prior_weight)
+    delta = _wrap(angles - b @ first)
+    prior_delta = _wrap(prior_mean - first)
+    prior_one_minus = _vm_one_minus_r(np.radians(prior_std))
+    weights = None
+    e2 = None if error_sd is None or not np.any(error_sd > 0) else np.minimum(np.radians(error_sd), 2.0) ** 2
+    ew2 = e2 if weight_sd is None or e2 is None else np.minimum(np.radians(weight_sd), 2.0) ** 2
+    for it in range(1 + (0 if e2 is None else int(iterations))):
+        mean = first + profile_lsq(b, delta, prior_delta, prior_weight=prior_weight, weights=weights)
+        c = np.cos(np.radians(angles - b @ mean))
+        if e2 is not None:
+            c = c * np.exp(e2 / 2.0)
+        one_minus = (1.0 - c) * _dof(len(u))
+        r = 1.0 - profile_lsq(b, one_minus, prior_one_minus, prior_weight=prior_weight,
+                              weights=None if weights is None else weights ** 2)
+        if e2 is not None:  # weights for the next pass, from this pass's spread
+            s2 = np.maximum(b @ (1.0 / np.maximum(a1_inverse(np.clip(r, 0.0, 1.0)), 1e-12)), 1e-12)
+            weights = s2 / (s2 + ew2)
     kappa = a1_inverse(r)
     sigma = np.degrees(1.0 / np.sqrt(np.maximum(kappa, 1e-12)))
     return _recentre(mean), np.minimum(sigma, max(STD_LIMITS[n] for n in ANGLES))
@@ -223,10 +260,46 @@ def untruncate_sd(sd, half_width, *, iterations=20):
     return np.where(ok, sigma, sd)
 
 
+# -- sampling errors -----------------------------------------------------------------------
+
+def profile_standard_errors(u, sigma):
+    """Standard errors (p,) of least-squares mean and spread control points.
+
+    For a profile fitted through n values of sd sigma (n,) at u (n,) with hat basis B,
+    the control points' covariance is (B'B)^-1 B' diag(sigma^2) B (B'B)^-1; the squared
+    centred values have variance 2 sigma^4, which gives the spread's (delta method).
+    Returns se_mean (p,), se_spread (p,), in the values' unit."""
+    b = hat_basis(np.asarray(u, dtype=np.float64))
+    sigma = np.asarray(sigma, dtype=np.float64)
+    inv = np.linalg.inv(b.T @ b + 1e-9 * np.eye(N_CONTROL))
+    se_mean = np.sqrt(np.einsum("ij,nj,n,nk,ik->i", inv, b, sigma ** 2, b, inv))
+    se_var = np.sqrt(np.einsum("ij,nj,n,nk,ik->i", inv, b, 2 * sigma ** 4, b, inv))
+    return se_mean, se_var / (2 * np.sqrt(np.maximum(inv @ (b.T @ sigma ** 2), 1e-12)))
+
+
+def density_standard_errors(density, count, *, bandwidth=BANDWIDTH):
+    """Standard errors (p,) of the KDE-fitted density control points of ``count`` roots
+    drawn from ``density`` (p,): the fit is linear in the roots' kernels (up to the
+    non-negativity), so its variance is count x the variance of one root's share."""
+    t = np.linspace(0.0, 1.0, 2001)
+    share = np.linalg.pinv(hat_basis(_GRID)) @ _reflected_kernel(_GRID, t, bandwidth)  # (p, T)
+    f = np.maximum(hat_basis(t) @ np.asarray(density, dtype=np.float64), 0.0)
+    f = f / f.sum()
+    var = (f * share ** 2).sum(axis=1) - (f * share).sum(axis=1) ** 2
+    return np.sqrt(count * np.maximum(var, 0.0))
+
+
+def smoothed_density(density, count, *, bandwidth=BANDWIDTH, deblur=False):
+    """The density estimate's expectation (p,) for ``count`` roots from ``density``: the
+    fit to an evenly spread sample, so with the kernel's smoothing (its bias) included."""
+    u = inverse_cdf(density, (np.arange(4000) + 0.5) / 4000)
+    return fit_density(u, bandwidth=bandwidth, sets=4000 / float(count), deblur=deblur)
+
+
 # -- the whole set ----------------------------------------------------------------------
 
 def estimate_params(fit, *, sets=1, fallback=None, prior=None, untruncate=True, bandwidth=BANDWIDTH,
-                    min_lashes=8, prior_weight=0.5, deblur=False):
+                    min_lashes=8, prior_weight=0.5, deblur=False, measurement_error=True):
     """Lash-set parameters of fitted lashes.
 
     Parameters
@@ -244,6 +317,8 @@ def estimate_params(fit, *, sets=1, fallback=None, prior=None, untruncate=True, 
         its profiles
     prior_weight : float >= 0, ridge weight in lashes
     deblur : fit the density's control points with the kernel's smoothing accounted for
+    measurement_error : use the per-lash fit's standard errors (``fit.theta_sd``) so that
+        noisy strands do not widen the spreads (see ``gaussian_profiles``)
 
     Returns
     -------
@@ -271,16 +346,18 @@ def estimate_params(fit, *, sets=1, fallback=None, prior=None, untruncate=True, 
         else:
             sup = support(u)
             rep["weak_control_points"] = [int(k) for k in np.nonzero(sup < 3.0)[0]]
-            for name in GAUSSIAN:
+            errors = fit.theta_sd[sel] if measurement_error and fit.theta_sd is not None else None
+            for name in GAUSSIAN + ANGLES:
                 i = INDEX[name]
-                mean[i], std[i] = gaussian_profiles(u, getattr(fit, name)[sel], fb.mean[i], fb.std[i],
-                                                    prior_weight=prior_weight)
+                err = None if errors is None else errors[:, THETA.index(name)]
+                weight_sd = None
+                if name == "roll" and errors is not None:
+                    weight_sd = conservative_roll_sd(errors, fit.curvature[sel])
+                estimator = von_mises_profiles if name in ANGLES else gaussian_profiles
+                mean[i], std[i] = estimator(u, getattr(fit, name)[sel], fb.mean[i], fb.std[i],
+                                            prior_weight=prior_weight, error_sd=err, weight_sd=weight_sd)
                 rep["estimated"].append(name)
-            for name in ANGLES:
-                i = INDEX[name]
-                mean[i], std[i] = von_mises_profiles(u, getattr(fit, name)[sel], fb.mean[i], fb.std[i],
-                                                     prior_weight=prior_weight)
-                rep["estimated"].append(name)
+            rep["measurement_error"] = errors is not None
             _along_lash(fit, sel, mean, std, rep, min_lashes)
             if untruncate:
                 _untruncate(std, prior.ranges(lid), rep["estimated"])

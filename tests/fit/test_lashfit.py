@@ -221,3 +221,19 @@ def test_speed_of_a_default_set(eye, lashes):
     assert len(fit) == len(lashes) > 200
     assert dt < 1.0  # the issue's budget for ~215 strands; measured ~0.15 s on one core
     assert fit.converged.mean() > 0.9
+
+
+def test_standard_errors_are_calibrated(eye, params):
+    """theta_sd: the spread of (fitted - true) / sd is ~1 on noisy strands (measured
+    0.98-1.14 over 6 sets); clean strands have ~0 errors."""
+    z = []
+    for seed in range(3):
+        lashes = sample_lashes(params, eye, 20 + seed)
+        fit = fit_of(defective_strands(lashes, seed, noise=0.05)[0], eye)
+        e = np.stack(list(errors(fit, lashes).values())[:7], axis=1)
+        e[:, 2] *= lashes.length[fit.index]  # back to mm
+        z.append((e / fit.theta_sd)[interior(lashes, fit.index)])
+    z = np.concatenate(z)
+    assert np.allclose(z.std(axis=0), 1.0, atol=0.25), z.std(axis=0)
+    clean = fit_of(Strands.from_lashset(sample_lashes(params, eye, 20)), eye)
+    assert np.nanmax(clean.theta_sd[:, 2:6]) < 1e-4

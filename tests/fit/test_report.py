@@ -29,6 +29,7 @@ def test_report_round_trip(tmp_path, fit):
         assert np.allclose(getattr(back, name), getattr(fit, name), rtol=1e-5, atol=1e-9), name
     assert np.array_equal(back.eyelid, fit.eyelid) and np.array_equal(back.index, fit.index)
     assert np.allclose(back.thickness, fit.thickness, rtol=1e-4)
+    assert np.allclose(back.theta_sd, fit.theta_sd, rtol=1e-3, atol=1e-12)
     assert back.n_input == fit.n_input and back.skipped == fit.skipped
 
 

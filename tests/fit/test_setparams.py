@@ -2,10 +2,9 @@
 their own, and the round trip P -> sampled strands -> fit -> P'.
 
 Round-trip tolerances are tied to each control point's sampling error, computed from the
-lashes actually drawn: for a least-squares profile with hat basis B through n values of
-sd sigma(u), the control points' covariance is (B'B)^-1 B' diag(sigma^2) B (B'B)^-1
-(squared centred values have variance 2 sigma^4: the spread's error); the density's
-is that of the KDE fit of n roots. Profiles must lie within 4 such standard errors.
+lashes actually drawn (``profile_standard_errors``, ``density_standard_errors``):
+profiles must lie within 4 standard errors, the density of its smoothed expectation
+(the paper's KDE flattens peaks by design; ``smoothed_density``).
 """
 
 import numpy as np
@@ -14,45 +13,14 @@ from scipy import stats
 
 from lashgen.fit.lashfit import fit_lashes
 from lashgen.fit.prepare import prepare_strands
-from lashgen.fit.setparams import (BANDWIDTH, _reflected_kernel, a1_inverse, estimate_params, fit_density,
-                                   gaussian_profiles, hat_basis, kde_density, truncated_sd_ratio, untruncate_sd,
-                                   von_mises_profiles)
+from lashgen.fit.setparams import (a1_inverse, density_standard_errors, estimate_params, fit_density,
+                                   gaussian_profiles, hat_basis, kde_density, profile_standard_errors,
+                                   smoothed_density, truncated_sd_ratio, untruncate_sd, von_mises_profiles)
 from lashgen.model import Strands, default_prior, sample_lashes
 from lashgen.model.params import INDEX, LIDS
 from lashgen.model.profiles import evaluate, integral, inverse_cdf
 
 SEEDS = (0, 1, 2)
-
-
-def profile_se(u, sigma):
-    """Standard errors (p,) of least-squares control points and of the spread profile,
-    for values of sd sigma (n,) at u (n,)."""
-    b = hat_basis(u)
-    inv = np.linalg.inv(b.T @ b + 1e-9 * np.eye(b.shape[1]))
-    se_mean = np.sqrt(np.einsum("ij,nj,n,nk,ik->i", inv, b, sigma ** 2, b, inv))
-    se_var = np.sqrt(np.einsum("ij,nj,n,nk,ik->i", inv, b, 2 * sigma ** 4, b, inv))
-    sd_knots = np.sqrt(np.maximum(inv @ (b.T @ sigma ** 2), 1e-12))
-    return se_mean, se_var / (2 * sd_knots)
-
-
-def density_se(density, count):
-    """Standard errors (p,) of the KDE-fitted density control points for `count` roots
-    drawn from `density` (delta method over a fine grid of root positions)."""
-    grid = np.linspace(0, 1, 201)
-    hats = hat_basis(grid)
-    t = np.linspace(0, 1, 2001)
-    g = np.linalg.pinv(hats) @ _reflected_kernel(grid, t, BANDWIDTH)  # (p, T): one root's share
-    f = evaluate(density, t)
-    f = f / f.sum()
-    var = (f * g ** 2).sum(axis=1) - (f * g).sum(axis=1) ** 2
-    return np.sqrt(count * var)
-
-
-def expected_density(density, count):
-    """What the KDE fit gives on average (its smoothing included): the fit to a perfectly
-    spread sample of 4000 roots."""
-    u = inverse_cdf(density, (np.arange(4000) + 0.5) / 4000)
-    return fit_density(u, sets=4000 / count)
 
 
 @pytest.fixture(scope="module")
@@ -98,7 +66,7 @@ def test_gaussian_and_von_mises_estimators_on_known_profiles():
     mean, sd = np.array([5.0, 6.0, 7.5, 8.0, 7.0, 6.0]), np.array([0.5, 0.8, 1.0, 1.0, 1.2, 0.9])
     x = rng.normal(evaluate(mean, u), evaluate(sd, u))
     m, s = gaussian_profiles(u, x, np.zeros(6), np.ones(6), prior_weight=0.0)
-    se_m, _ = profile_se(u, evaluate(sd, u))
+    se_m, _ = profile_standard_errors(u, evaluate(sd, u))
     assert (np.abs(m - mean) < 4 * se_m).all()
     assert np.allclose(s, sd, rtol=0.12)
     # von Mises, kappa^-1/2 spread (degrees), near +-180 so that many draws wrap round
@@ -108,7 +76,7 @@ def test_gaussian_and_von_mises_estimators_on_known_profiles():
     a = (a + 180) % 360 - 180
     assert (a < -150).mean() > 0.05
     m, s = von_mises_profiles(u, a, np.zeros(6), np.full(6, 10.0), prior_weight=0.0)
-    se_m, _ = profile_se(u, evaluate(sig, u))
+    se_m, _ = profile_standard_errors(u, evaluate(sig, u))
     assert (np.abs(m - mu) < 4 * se_m).all()
     assert np.allclose(s, sig, rtol=0.15)
 
@@ -129,13 +97,13 @@ def test_round_trip_profiles_within_sampling_error(round_trips):
             a, b = truth.lid(lid), est.lid(lid)
             sel = lashes.eyelid == li
             u = lashes.u[sel]
-            tol = 4 * density_se(a.density, sel.sum()) + 0.02 * a.density.max()
-            assert (np.abs(b.density - expected_density(a.density, sel.sum())) < tol).all(), lid
+            tol = 4 * density_standard_errors(a.density, sel.sum()) + 0.02 * a.density.max()
+            assert (np.abs(b.density - smoothed_density(a.density, sel.sum())) < tol).all(), lid
             assert integral(b.density) == pytest.approx(sel.sum())
             for name in ("length", "curvature", "v", "yaw", "pitch", "roll"):
                 i = INDEX[name]
                 sd_u = evaluate(a.std[i], u)
-                se_mean, se_sd = profile_se(u, sd_u)
+                se_mean, se_sd = profile_standard_errors(u, sd_u)
                 # + the ridge towards the average person (0.5 lash) and the range's
                 # truncation, both at most ~1 sd at a control point with a few lashes
                 allow = 0.5 * a.std[i] / (1.0 + hat_basis(u).sum(axis=0))
@@ -168,7 +136,7 @@ def test_round_trip_has_no_bias_on_the_average_person(round_trips, people):
             u = lashes.u[lashes.eyelid == li]
             for name in ("length", "curvature", "yaw", "pitch", "roll"):
                 i = INDEX[name]
-                se, _ = profile_se(u, evaluate(truth.lid(lid).std[i], u))
+                se, _ = profile_standard_errors(u, evaluate(truth.lid(lid).std[i], u))
                 z.setdefault((lid, name), []).append((est.lid(lid).mean[i] - truth.lid(lid).mean[i]) / se)
     for key, v in z.items():
         assert (np.abs(np.mean(v, axis=0)) < 3.0 / np.sqrt(len(SEEDS)) + 0.5).all(), key
@@ -222,3 +190,45 @@ def test_estimated_files_are_valid_and_round_trip(tmp_path, round_trips):
     save_params(est, tmp_path / "p.json")
     back = load_params(tmp_path / "p.json")
     assert np.allclose(back.upper.mean, est.upper.mean, rtol=1e-5, atol=1e-9)
+
+
+def test_standard_errors_match_monte_carlo():
+    rng = np.random.default_rng(5)
+    mean, sd = np.array([5.0, 6.0, 7.5, 8.0, 7.0, 6.0]), np.array([0.5, 0.8, 1.0, 1.0, 1.2, 0.9])
+    density = np.array([70.0, 156, 180, 180, 156, 86])
+    means, spreads, dens = [], [], []
+    for _ in range(300):
+        u = inverse_cdf(density, rng.uniform(0, 1, 150))
+        x = rng.normal(evaluate(mean, u), evaluate(sd, u))
+        m, s = gaussian_profiles(u, x, mean, sd, prior_weight=0.0)
+        means.append(m)
+        spreads.append(s)
+        dens.append(fit_density(u))
+    u = inverse_cdf(density, (np.arange(150) + 0.5) / 150)
+    se_m, se_s = profile_standard_errors(u, evaluate(sd, u))
+    assert np.allclose(np.std(means, axis=0), se_m, rtol=0.2)
+    assert np.allclose(np.std(spreads, axis=0), se_s, rtol=0.3)  # the corners: ~10 lashes, sqrt of a noisy fit
+    se_d = density_standard_errors(density, 150)
+    assert np.allclose(np.std(dens, axis=0), se_d, rtol=0.25)
+
+
+def test_noisy_strands_do_not_widen_the_spreads(eye, params):
+    """With 0.05 mm noise the fit's per-lash errors (roll: several degrees on barely
+    curled lashes) would add to the spreads; estimate_params takes them off."""
+    from lashgen.fit.synthetic import defective_strands
+
+    corrected, naive = [], []
+    for seed in range(3):
+        lashes = sample_lashes(params, eye, 40 + seed)
+        fit = fit_lashes(prepare_strands(defective_strands(lashes, seed, noise=0.05)[0], eye), eye)
+        corrected.append(estimate_params(fit)[0])
+        naive.append(estimate_params(fit, measurement_error=False)[0])
+    for name in ("roll", "yaw", "curvature"):
+        i = INDEX[name]
+        truth = params.upper.std[i].mean()
+        ours = np.mean([p.upper.std[i][1:5].mean() for p in corrected])
+        plain = np.mean([p.upper.std[i][1:5].mean() for p in naive])
+        assert ours == pytest.approx(truth, rel=0.15), (name, ours, truth)
+        assert plain > ours
+    i = INDEX["roll"]
+    assert np.mean([p.upper.std[i][1:5].mean() for p in naive]) > 1.2 * params.upper.std[i].mean()
