@@ -48,6 +48,9 @@ ANGLE_LIMIT = 85.0          # deg, |yaw| and |pitch|; roll is kept in [-90, 90] 
 GAP_SCALE = 0.3             # mm: typical gap between a reconstructed strand and the skin
 # finite-difference steps: u (unit u), v (mm), length (mm), curvature (deg/mm), angles (deg)
 _STEPS = np.array([1e-4, 2e-3, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4])
+# mm^2: a lash has converged when its cost drops by less than this (an RMS distance of
+# 0.01 um) or by less than the relative tolerance
+_COST_FLOOR = 1e-10
 
 
 @dataclass
@@ -417,7 +420,7 @@ def fit_lashes(prepared, eye, *, iterations=30, tolerance=1e-6, gap_scale=GAP_SC
         acc, rej = rows[better], rows[~better]
         drop = cost[acc] - t_cost[better]
         small = (np.abs(trial[better] - theta[acc]) <= _STEPS * 1e-2).all(axis=1)
-        done = (drop <= tolerance * cost[acc] + 1e-14) | small
+        done = (drop <= tolerance * cost[acc] + _COST_FLOOR) | small
         theta[acc], roots[acc], frames[acc], r[acc] = trial[better], t_roots[better], t_frames[better], t_r[better]
         cost[acc] = t_cost[better]
         its[rows] += 1
