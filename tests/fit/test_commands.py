@@ -135,3 +135,13 @@ def test_bad_input_is_one_line(work, capsys):
                  ["resample", "--strands", work / "s0.json", "--seeds", "-1", "--out-dir", work / "x"]):
         code, err = run(args, capsys)
         assert one_line_error(code, err), (args, err)
+
+
+def test_fit_on_a_registered_eye_mesh(work, capsys):
+    """--eye as a registered mesh (OBJ + <stem>.lashgen.json), as for a scanned subject."""
+    assert main(["eye", "--registered", "--out", str(work / "scan.obj")]) == 0
+    code, err = run(["fit-model", "--strands", work / "s0.json", "--eye", work / "scan.obj", "--out",
+                     work / "scan_params.json"], capsys)
+    assert code == 0 and "215 of 215 strands fitted" in err
+    rep = json.loads((work / "scan_params.report.json").read_text())
+    assert rep["summary"]["rms_mm"]["p95"] < 1e-3
