@@ -8,23 +8,27 @@ the implantation-area point nearest the strand's root and minimises a Chamfer di
 between the model lash and the strand, with the parameters kept in plausible bounds and
 the root on the implantation area (``ImplantationArea.lookup`` clamps (u, v) onto it).
 
-Objective (per lash, mm^2): mean squared distance of the strand's points to the model arc
-plus mean squared distance of the model's points to the strand polyline, where the model
-points are spread over the part of the arc the strand covers (from the projection of
-the strand's first point to the tip). The second term is the usual Chamfer term with two
-changes: it ignores the stretch of model lash between the skin and the strand's first
-point, so a strand whose root was not reconstructed (a gap to the skin) is fitted by the
-lash that reaches the skin, not by a lash shrunk to the visible part; and it keeps only
-the component of each distance along the model lash (what stops a model lash running
-past the strand's tip), since the normal part measures the model against the strand's
-straight chords and would pull curved lashes inwards. Distances to the arc are exact
-(closest point on a circle, in closed form), measured from the strand's own points.
+Objective (per lash, mm^2), a Chamfer distance made robust to the gap between strand and
+skin: the mean squared distance of the strand's points to the model arc (exact closest
+points on a circle, from the strand's own points, never interpolated onto chords), plus
+what the other half of the Chamfer distance (model points to the strand) adds to that on
+an arc the strand covers: a penalty on the model tip running past the strand's tip (the
+normal part of that half would measure the model against the strand's straight chords
+and pull curved lashes inwards). The stretch of model lash between the skin and the
+strand's first point, which the symmetric Chamfer distance would charge, is free except
+for a prior: a half-normal of scale GAP_SCALE weighted by the strand's own noise, zero on
+clean strands (a strand whose root part is missing is fitted by the lash that reaches the
+skin, exactly), and on noisy ones what stops the roots of lashes that leave the skin at a
+grazing angle from sliding along it.
 
 Optimiser: Levenberg-Marquardt on all lashes at once (batched 7 x 7 normal equations),
 with forward-difference Jacobians in length, curvature and angles and central
-differences of the (u, v) lookup; it converges in a handful of iterations from the
-closed-form start below, which is already exact on noise-free arcs. The paper's RMSprop
-(lr 2.5e-2, <= 50 iterations) is replaced by this faster, more accurate method.
+differences of the (u, v) lookup, and an active set for roots on the edge of the
+implantation area; it converges in a handful of iterations from the closed-form start
+below, which is already exact on noise-free arcs, to the objective's minimum. The paper's
+RMSprop (lr 2.5e-2, <= 50 iterations) is replaced by this faster, more accurate method.
+At the end each lash's parameters get standard errors from the residual noise and the
+Jacobian (``LashFit.theta_sd``).
 
 Closed-form start: the circle through the strand's root, middle and tip points gives
 curvature, arc length, initial direction and curl direction; expressed in the base frame
