@@ -53,14 +53,21 @@ def face_gradients(vertices, faces, values):
     return grad, area
 
 
-def orthonormal_frames(b_z, x_dir, y_dir):
+def orthonormal_frames(b_z, x_dir, y_dir, handedness=None):
     """Frames from a b_z direction and rough b_x / b_y directions, orthogonalised with
     priority b_z, b_x, b_y. All (n, 3); returns (n, 3, 3) with columns b_x, b_y, b_z.
-    b_y keeps the side of ``y_dir`` (so a mirrored mesh yields a mirrored frame)."""
+
+    b_y keeps the side of ``y_dir`` (so a mirrored mesh yields a mirrored frame). With
+    ``handedness`` (+1 or -1) b_y = handedness * (b_z x b_x) instead: the same frame
+    wherever y_dir is clearly off the b_z-b_x plane, and no sign flips where it is nearly
+    in it (the narrow lid corners)."""
     b_z = _normalize(b_z)
     b_x = _normalize(x_dir - np.einsum("ij,ij->i", x_dir, b_z)[:, None] * b_z)
-    b_y = y_dir - np.einsum("ij,ij->i", y_dir, b_z)[:, None] * b_z
-    b_y = _normalize(b_y - np.einsum("ij,ij->i", b_y, b_x)[:, None] * b_x)
+    if handedness is not None:
+        b_y = handedness * np.cross(b_z, b_x)
+    else:
+        b_y = y_dir - np.einsum("ij,ij->i", y_dir, b_z)[:, None] * b_z
+        b_y = _normalize(b_y - np.einsum("ij,ij->i", b_y, b_x)[:, None] * b_x)
     return np.stack([b_x, b_y, b_z], axis=-1)
 
 
@@ -147,6 +154,11 @@ class ImplantationArea:
         if (np.abs(uv_area) < 1e-14).all():
             raise LashgenError(f"{name}: every face is degenerate in (u, v)")
         self._vertex_dirs()
+        # one handedness per area (the side increasing v lies on), so b_y cannot flip
+        # between neighbouring points where the margin is too narrow to say
+        cross = np.cross(self.vertices - self.eyeball_center, self._x_dir)
+        side = np.median(np.einsum("ij,ij->i", cross, self._y_dir))
+        self._handedness = 1.0 if side >= 0 else -1.0
         self._build_uv_grid()
         self._kdtree = None
 
@@ -307,14 +319,14 @@ class ImplantationArea:
         points = np.einsum("nk,nkd->nd", bary, self.vertices[fv])
         x_dir = np.einsum("nk,nkd->nd", bary, self._x_dir[fv])
         y_dir = np.einsum("nk,nkd->nd", bary, self._y_dir[fv])
-        frames = orthonormal_frames(points - self.eyeball_center, x_dir, y_dir)
+        frames = orthonormal_frames(points - self.eyeball_center, x_dir, y_dir, self._handedness)
         if return_uv:
             return points, frames, np.einsum("nk,nkd->nd", bary, self.uv[fv])
         return points, frames
 
     def vertex_frames(self):
         """(n, 3, 3) base frames at the mesh vertices."""
-        return orthonormal_frames(self.vertices - self.eyeball_center, self._x_dir, self._y_dir)
+        return orthonormal_frames(self.vertices - self.eyeball_center, self._x_dir, self._y_dir, self._handedness)
 
     def closest(self, points):
         """Closest surface point, its (u, v) and distance, for each query point.

@@ -45,10 +45,24 @@ def curve_rms(fit, lashes, eye, length=None):
     return np.sqrt((q[..., 0] ** 2 + (q[..., 1] - y) ** 2 + (q[..., 2] - z) ** 2).mean(axis=1))
 
 
-def errors(fit, lashes, length=None):
+def root_uv(lashes, eye):
+    """(u, v) where each lash's root actually is: its sampled (u, v) clamped onto the
+    implantation area (they differ where v exceeds a narrow lid corner)."""
+    uv = np.empty((len(lashes), 2))
+    for code, lid in enumerate(("upper", "lower")):
+        sel = lashes.eyelid == code
+        if sel.any():
+            uv[sel] = eye.implantation_area(lid).lookup(lashes.u[sel], lashes.v[sel], return_uv=True)[2]
+    return uv
+
+
+def errors(fit, lashes, length=None, eye=None):
+    from lashgen.eye import default_eye
+
     t = lashes.subset(fit.index)
+    uv = root_uv(t, default_eye() if eye is None else eye)
     length = t.length if length is None else length[fit.index]
-    return {"u": fit.u - t.u, "v": fit.v - t.v, "length": (fit.length - length) / length,
+    return {"u": fit.u - uv[:, 0], "v": fit.v - uv[:, 1], "length": (fit.length - length) / length,
             "curvature": fit.curvature - t.curvature, "yaw": angle_diff(fit.yaw, t.yaw),
             "pitch": angle_diff(fit.pitch, t.pitch), "roll": angle_diff(fit.roll, t.roll),
             "turn": np.abs(t.curvature * t.length)}
@@ -181,7 +195,7 @@ def test_mirrored_right_eye(lashes, params):
     eye = build_eye_region(Morphology(side="right", fissure_width=29.0, canthal_tilt=7.0))
     right = sample_lashes(params, eye, 5)
     fit = fit_of(Strands.from_lashset(right, samples=16), eye)
-    e = errors(fit, right)
+    e = errors(fit, right, eye=eye)
     for name in ("length", "curvature", "yaw", "pitch", "roll"):
         assert np.abs(e[name]).max() < 1e-4, name
 
