@@ -1,13 +1,13 @@
 """Labels rendered from the same scene as the RGB image.
 
-A label pass casts the camera's own rays (same thin lens, ``subsamples`` jittered
-positions per pixel on a stratified grid, random lens points) into the scene and records
-the first hit of each:
+A label pass casts the camera's own rays (same thin lens, jittered positions on a
+stratified grid in each pixel, random lens points) into the scene and records the first hit
+of each:
 - alpha matte = fraction of a pixel's rays whose first hit is a lash (fractional coverage,
   defocus included, matching the box-filtered RGB render);
 - instance id = the lash hit most often in the pixel (16-bit, 0 = no lash, lash i -> i + 1);
 - class = 1 upper / 2 lower lash of that instance, 0 none;
-- depth = mean distance along the view axis of the pixel's first hits (mm, 0 = nothing).
+- depth = distance along the view axis of the nearest first hit in the pixel (mm, 0 = nothing).
 Keypoints (roots, tips) and centre lines are projected with the camera model; a point is
 visible when the straight line from the lens centre reaches it without hitting the eye
 region first (lashes do not hide keypoints).
@@ -32,72 +32,94 @@ def _shape_id(mi, shape):
     return int(np.asarray(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape)))[0])
 
 
-def label_pass(mi, scene, info, camera, *, sensor_index=0, subsamples=16, seed=0, rows_per_chunk=96):
+def _cast(mi, scene, sensor, camera, info, pixels, k, seed, stream):
+    """Cast k*k stratified rays (random lens points) through each pixel of ``pixels``
+    (flat indices, numpy). Returns per pixel: lash hits, the nearest view-axis depth (inf
+    where nothing was hit) (numpy float arrays), and per ray (numpy): the lash id hit
+    (0 = none)."""
+    import drjit as dr
+
+    w, h = camera.width, camera.height
+    k2 = k * k
+    n = len(pixels)
+    lash_id = _shape_id(mi, info.lash_shape) if info.lash_shape is not None else 0xFFFFFFFF
+    n_lash_segments = info.lash_count * info.segments_per_lash
+    idx = dr.arange(mi.UInt32, n * k2)
+    local = idx // k2
+    sub = idx % k2
+    pix = dr.gather(mi.UInt32, mi.UInt32(pixels.astype(np.uint32)), local)
+    init = ((int(seed) * 1000003 + stream) & 0xFFFFFFFF) << 32  # a distinct stream per (seed, pass)
+    rng = mi.PCG32(size=n * k2, initstate=mi.UInt64(idx) + mi.UInt64(init))
+    x = (mi.Float(pix % w) + (mi.Float(sub % k) + rng.next_float32()) / k) / w
+    y = (mi.Float(pix // w) + (mi.Float(sub // k) + rng.next_float32()) / k) / h
+    ray, _ = sensor.sample_ray(0.0, 0.5, mi.Point2f(x, y), mi.Point2f(rng.next_float32(), rng.next_float32()))
+    pi = scene.ray_intersect_preliminary(ray)
+    valid = dr.isfinite(pi.t)
+    is_lash = valid & (dr.reinterpret_array(mi.UInt32, pi.shape) == lash_id) & (pi.prim_index < n_lash_segments)
+    origin = mi.Point3f(*[float(v) for v in camera.origin])
+    forward = mi.Vector3f(*[float(v) for v in camera.forward])
+    d = dr.dot(ray.o - origin, forward) + dr.select(valid, pi.t, 0.0) * dr.dot(ray.d, forward)
+    hits = dr.zeros(mi.Float, n)
+    nearest = dr.full(mi.Float, np.inf, n)
+    dr.scatter_reduce(dr.ReduceOp.Add, hits, dr.select(is_lash, 1.0, 0.0), local)
+    dr.scatter_reduce(dr.ReduceOp.Min, nearest, dr.select(valid, d, np.inf), local)
+    lash = dr.select(is_lash, pi.prim_index // info.segments_per_lash + 1, 0)
+    dr.eval(hits, nearest, lash)
+    return np.asarray(hits), np.asarray(nearest), np.asarray(lash)
+
+
+def _majority(pixel_of_ray, lash_of_ray, n_lashes):
+    """(pixels, lash id) with the most hits per pixel among rays that hit a lash."""
+    hit = lash_of_ray > 0
+    if not hit.any():
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    key = pixel_of_ray[hit].astype(np.int64) * (n_lashes + 1) + lash_of_ray[hit]
+    uk, cnt = np.unique(key, return_counts=True)
+    kp = uk // (n_lashes + 1)
+    order = np.lexsort((-cnt, kp))
+    first = np.ones(len(order), bool)
+    first[1:] = kp[order][1:] != kp[order][:-1]
+    best = order[first]
+    return kp[best], uk[best] % (n_lashes + 1)
+
+
+def label_pass(mi, scene, info, camera, *, sensor_index=0, subsamples=16, seed=0, chunk=400_000):
     """Alpha matte, instance ids, classes and depth of one view (see module docstring).
 
-    Rays are generated and reduced per pixel inside drjit; only per-pixel sums and the
-    lash ids of lash hits come back to numpy."""
-    import drjit as dr
+    Two passes keep it cheap: 4 rays per pixel everywhere (depth, and where lashes are),
+    then ``subsamples`` rays in the pixels within 2 pixels of any lash hit, which give the
+    matte and the instance ids there. A lash missed by all 4 rays of a pixel and of its
+    neighbours would be lost: lashes narrower than ~0.1 px; the matte of such a lash would
+    round to 0 anyway."""
+    import cv2
 
     sensor = scene.sensors()[sensor_index]
     w, h = camera.width, camera.height
+    n_px = w * h
+    coarse_hits, nearest = np.zeros(n_px), np.full(n_px, np.inf)
+    all_px = np.arange(n_px)
+    for c0 in range(0, n_px, chunk):
+        px = all_px[c0:c0 + chunk]
+        coarse_hits[px], nearest[px], _ = _cast(mi, scene, sensor, camera, info, px, 2, seed, c0)
+    near = cv2.dilate((coarse_hits > 0).reshape(h, w).astype(np.uint8), np.ones((5, 5), np.uint8)).ravel() > 0
+    fine_px = np.nonzero(near)[0]
     k = int(np.ceil(np.sqrt(subsamples)))
-    k2 = k * k
-    lash_id = _shape_id(mi, info.lash_shape) if info.lash_shape is not None else 0xFFFFFFFF
-    n_lash_segments = info.lash_count * info.segments_per_lash
-    origin = mi.Point3f(*[float(x) for x in camera.origin])
-    forward = mi.Vector3f(*[float(x) for x in camera.forward])
-    alpha = np.zeros((h, w), np.float32)
-    inst = np.zeros((h, w), np.uint16)
-    depth = np.zeros((h, w), np.float32)
-    for r0 in range(0, h, rows_per_chunk):
-        r1 = min(h, r0 + rows_per_chunk)
-        npx = (r1 - r0) * w
-        idx = dr.arange(mi.UInt32, npx * k2)
-        pix = idx // k2
-        sub = idx % k2
-        stream = ((int(seed) * 1000003 + r0) & 0xFFFFFFFF) << 32  # a distinct stream per (seed, chunk)
-        sampler = mi.PCG32(size=npx * k2, initstate=mi.UInt64(idx) + mi.UInt64(stream))
-        px = mi.Float(pix % w)
-        py = mi.Float(pix // w + r0)
-        x = (px + (mi.Float(sub % k) + sampler.next_float32()) / k) / w
-        y = (py + (mi.Float(sub // k) + sampler.next_float32()) / k) / h
-        lens = mi.Point2f(sampler.next_float32(), sampler.next_float32())
-        ray, _ = sensor.sample_ray(0.0, 0.5, mi.Point2f(x, y), lens)
-        pi = scene.ray_intersect_preliminary(ray)
-        valid = dr.isfinite(pi.t)
-        is_lash = valid & (dr.reinterpret_array(mi.UInt32, pi.shape) == lash_id) & (pi.prim_index < n_lash_segments)
-        # view-axis distance of each hit, summed per pixel with the hit count
-        d = dr.dot(ray.o - origin, forward) + dr.select(valid, pi.t, 0.0) * dr.dot(ray.d, forward)
-        cover = dr.zeros(mi.Float, npx)
-        dsum = dr.zeros(mi.Float, npx)
-        dcnt = dr.zeros(mi.Float, npx)
-        dr.scatter_reduce(dr.ReduceOp.Add, cover, dr.select(is_lash, 1.0, 0.0), pix)
-        dr.scatter_reduce(dr.ReduceOp.Add, dsum, dr.select(valid, d, 0.0), pix)
-        dr.scatter_reduce(dr.ReduceOp.Add, dcnt, dr.select(valid, 1.0, 0.0), pix)
-        lash_of_ray = dr.select(is_lash, pi.prim_index // info.segments_per_lash + 1, 0)
-        dr.eval(cover, dsum, dcnt, lash_of_ray)
-        alpha[r0:r1] = (np.asarray(cover) / k2).reshape(r1 - r0, w)
-        cnt = np.asarray(dcnt)
-        depth[r0:r1] = np.where(cnt > 0, np.asarray(dsum) / np.maximum(cnt, 1), 0.0).reshape(r1 - r0, w)
-        # majority lash per pixel over its lash hits
-        lr = np.asarray(lash_of_ray)
-        hit = np.nonzero(lr)[0]
-        if len(hit):
-            key = (hit // k2).astype(np.int64) * (info.lash_count + 1) + lr[hit]
-            uk, cnt_k = np.unique(key, return_counts=True)
-            kp = uk // (info.lash_count + 1)
-            order = np.lexsort((-cnt_k, kp))
-            first = np.ones(len(order), bool)
-            first[1:] = kp[order][1:] != kp[order][:-1]
-            best = order[first]
-            tile = np.zeros(npx, np.uint16)
-            tile[kp[best]] = (uk[best] % (info.lash_count + 1)).astype(np.uint16)
-            inst[r0:r1] = tile.reshape(r1 - r0, w)
+    alpha = np.zeros(n_px, np.float32)
+    inst = np.zeros(n_px, np.uint16)
+    per_chunk = max(1, chunk // (k * k))
+    for c0 in range(0, len(fine_px), per_chunk):
+        px = fine_px[c0:c0 + per_chunk]
+        hits, near_d, lash = _cast(mi, scene, sensor, camera, info, px, k, seed, 7919 + c0)
+        alpha[px] = hits / (k * k)
+        nearest[px] = np.minimum(nearest[px], near_d)
+        where, lid = _majority(np.repeat(px, k * k), lash, info.lash_count)
+        inst[where] = lid.astype(np.uint16)
+    depth = np.where(np.isfinite(nearest), nearest, 0.0).astype(np.float32)
+    inst = inst.reshape(h, w)
     classes = np.zeros((h, w), np.uint8)
     has = inst > 0
     classes[has] = info.eyelid[inst[has].astype(np.int64) - 1] + 1
-    return Labels(alpha=alpha, instances=inst, classes=classes, depth=depth)
+    return Labels(alpha=alpha.reshape(h, w), instances=inst, classes=classes, depth=depth.reshape(h, w))
 
 
 def point_visibility(mi, scene, info, camera, points, *, tolerance=0.05):

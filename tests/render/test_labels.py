@@ -102,7 +102,7 @@ def test_depth_matches_the_geometry(sharp, lashes):
     ids = np.arange(1, len(lashes) + 1)[:, None] * np.ones(LASH_SAMPLES, int)
     x, y = np.floor(uv[..., 0]).astype(int), np.floor(uv[..., 1]).astype(int)
     ok = vis & (lab.instances[np.clip(y, 0, 299), np.clip(x, 0, 399)] == ids) & (lab.alpha[np.clip(y, 0, 299),
-                                                                                      np.clip(x, 0, 399)] > 0.99)
+                                                                                      np.clip(x, 0, 399)] > 0.5)
     assert ok.sum() > 50
     d = lab.depth[y[ok], x[ok]]
     assert np.median(np.abs(d - depth[ok])) < 0.1  # mm
