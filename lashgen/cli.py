@@ -167,6 +167,8 @@ def cmd_capture(args):
 def build_parser():
     p = argparse.ArgumentParser(prog="lashgen", description="Semantic eyelash model, eye-region rendering, "
                                 "fitting and labelled synthetic eye images.")
+    p.add_argument("--variant", choices=["auto", "llvm_ad_rgb", "cuda_ad_rgb"],
+                   help="Mitsuba variant (default auto: CUDA where a GPU works, else LLVM on the CPU)")
     sub = p.add_subparsers(dest="command", required=True)
     eye_help = ("eye region: a morphology JSON, an annotation JSON or a registered mesh (OBJ/PLY with "
                 "<stem>.lashgen.json beside it); default: the built-in default eye")
@@ -251,6 +253,10 @@ def build_parser():
 def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
+    if getattr(args, "variant", None):  # read by lashgen.render.backend, here and in workers
+        import os
+
+        os.environ["LASHGEN_VARIANT"] = args.variant
     if getattr(args, "samples", 2) < 2:
         parser.error("--samples must be >= 2")
     try:

@@ -85,3 +85,10 @@ def read_exr(path):
         return {k: np.array(v.pixels) for k, v in f.channels().items()}
 
 
+
+
+def srgb_decode(encoded):
+    """sRGB-encoded [0, 1] -> linear [0, 1], via colour-science."""
+    import colour
+
+    return np.clip(colour.cctf_decoding(np.clip(encoded, 0.0, 1.0), function="sRGB"), 0.0, 1.0)
