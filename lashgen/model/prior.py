@@ -203,7 +203,9 @@ class Prior:
         rng = np.random.default_rng(rng)
         n = len(PARAMS)
         person = rng.standard_normal(n)
-        hair = rng.standard_normal()
+        # lashes are darker than scalp hair for most people: the colour score is skewed
+        # towards more melanin (mean +0.3 sd, lightest ~ -1.6 sd)
+        hair = float(np.clip(0.3 + 0.85 * rng.standard_normal(), -1.6, 2.0))
         count_score = rng.standard_normal()
         lids = {}
         for lid in LIDS:
