@@ -10,6 +10,7 @@ Output folder:
                    point and every lash's model parameters, plus the lash model used
   eye.obj          the eye region (all meshes); eye_skin.obj + eye_skin.lashgen.json the
                    skin as a registered mesh (loadable with --eye)
+  truth/background_<cam>.exr   with --backgrounds: each view rendered without lashes
 """
 
 import json
@@ -40,7 +41,7 @@ def capture_individual(seed, *, params=None, eye=None):
 
 
 def run_capture(out_dir, *, seed=0, resolution=None, spp=64, lash_model="hair", rig="capture12", eye=None,
-                params=None, views=None, quiet=False):
+                params=None, views=None, backgrounds=False, quiet=False):
     from lashgen.eye.loading import export_registered, write_eye_mesh
     from lashgen.model import Strands, write_strands
     from lashgen.render.backend import mitsuba
@@ -80,6 +81,13 @@ def run_capture(out_dir, *, seed=0, resolution=None, spp=64, lash_model="hair", 
             print(f"\rcapture: view {i + 1}/{len(cams)} ({time.time() - t0:.0f} s)", end="", file=sys.stderr)
     if not quiet:
         print(file=sys.stderr)
+    if backgrounds:  # the same views without lashes: the true backgrounds, for evaluating fits
+        (out / "truth").mkdir(exist_ok=True)
+        bare, _ = build_scene(mi, region, None, cams, r.lights, look, spp=spp, target=r.target,
+                              include_lashes=False, workdir=str(out / ".work"))
+        for i, cam in enumerate(cams):
+            linear = np.asarray(mi.render(bare, sensor=i, spp=spp, seed=int(seed) * 100 + 50 + i), dtype=np.float32)
+            write_exr(out / "truth" / f"background_{cam.name}.exr", {"RGB": linear * scale})
     write_eye_mesh(region, out / "eye.obj")
     registered = None
     if region.implantation_vertices:

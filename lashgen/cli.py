@@ -160,7 +160,24 @@ def cmd_capture(args):
 
     res = _resolution(args.resolution) if args.resolution else None
     run_capture(args.out, seed=args.seed, resolution=res, spp=args.spp, lash_model=args.lash_model, rig=args.rig,
-                eye=getattr(args, "eye", None), params=args.params, views=args.views)
+                eye=getattr(args, "eye", None), params=args.params, views=args.views, backgrounds=args.backgrounds)
+    return 0
+
+
+def cmd_fit_appearance(args):
+    from lashgen.fit.appearance import AppearanceSettings, fit_appearance, write_result
+
+    settings = AppearanceSettings(model=args.model, iterations=args.iterations, spp=args.spp, views=args.views,
+                                  views_per_iteration=args.views_per_iteration,
+                                  resolution=_resolution(args.resolution) if args.resolution else None,
+                                  edge_samples=args.edge_samples, background=args.background, seed=args.seed,
+                                  pixel_fraction=args.pixel_fraction)
+    strands = args.strands or str(Path(args.capture) / "strands.json")
+    result = fit_appearance(args.capture, strands_path=strands, settings=settings, quiet=args.quiet)
+    report = write_result(result, strands, args.out, report_path=args.report)
+    rep = result.report
+    print(f"wrote {args.out} and {report}: {rep['lashes']} lashes, loss {rep['loss']:.5f} "
+          f"({rep['loss_over_floor']:.2f}x the noise floor) in {rep['seconds']:.0f} s", file=sys.stderr)
     return 0
 
 
@@ -241,7 +258,30 @@ def build_parser():
     sp.add_argument("--eye", help=eye_help + " (default: a random morphology from the seed)")
     sp.add_argument("--params", help="parameter file (default: a random person from the seed)")
     sp.add_argument("--views", nargs="*", help="camera names to render (default: all)")
+    sp.add_argument("--backgrounds", action="store_true",
+                    help="also render every view without lashes (truth/background_<view>.exr)")
     sp.set_defaults(func=cmd_capture)
+
+    sp = sub.add_parser("fit-appearance", help="fit lash radius and colour profiles to a capture's photos")
+    sp.add_argument("capture", help="capture folder (capture.json, views, strands.json)")
+    sp.add_argument("--out", required=True, help="output strands file with radius and colour per point")
+    sp.add_argument("--strands", help="lash geometry (default: CAPTURE/strands.json)")
+    sp.add_argument("--report", help="per-view report (default: <out stem>.report.json)")
+    sp.add_argument("--model", choices=["diffuse", "hair"], default="diffuse",
+                    help="diffuse: albedo per view, darkest kept; hair: melanin of Mitsuba's hair BSDF")
+    sp.add_argument("--views", nargs="*", help="view names to use (default: all)")
+    sp.add_argument("--views-per-iteration", type=int, default=0, help="views sampled per iteration (0: all)")
+    sp.add_argument("--iterations", type=int, default=50)
+    sp.add_argument("--spp", type=int, default=16)
+    sp.add_argument("--resolution", help="WIDTHxHEIGHT to fit at (default: the photos' own)")
+    sp.add_argument("--edge-samples", type=int, default=300, help="radius-gradient samples per lash segment")
+    sp.add_argument("--pixel-fraction", type=float, default=1.0,
+                    help="share of each view's lash pixels rendered per iteration (default 1)")
+    sp.add_argument("--background", choices=["inpaint", "true"], default="inpaint",
+                    help="inpaint the lashes out (default) or use truth/background_<view>.exr")
+    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--quiet", action="store_true")
+    sp.set_defaults(func=cmd_fit_appearance)
 
     from lashgen.fit import commands as fit_commands
 

@@ -150,13 +150,15 @@ def _rotation_z_to(d):
 
 def obj_text(meshes):
     """Wavefront OBJ of several meshes (one object each, vertex order kept), mm."""
-    out, base = ["# lashgen eye region, units mm"], 1
+    out, base, vt_base = ["# lashgen eye region, units mm"], 1, 1
     for name, mesh in meshes.items():
         out.append(f"o {name}")
         out.extend(f"v {x:.7g} {y:.7g} {z:.7g}" for x, y, z in mesh.vertices)
         if mesh.uv is not None:
             out.extend(f"vt {u:.6g} {v:.6g}" for u, v in mesh.uv)
-            out.extend(f"f {a}/{a} {b}/{b} {c}/{c}" for a, b, c in mesh.faces + base)
+            f, ft = mesh.faces + base, mesh.faces + vt_base
+            out.extend(f"f {a}/{ta} {b}/{tb} {c}/{tc}" for (a, b, c), (ta, tb, tc) in zip(f, ft))
+            vt_base += len(mesh.uv)
         else:
             out.extend(f"f {a} {b} {c}" for a, b, c in mesh.faces + base)
         base += len(mesh.vertices)

@@ -59,6 +59,7 @@ class SceneInfo:
     eyelid: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int8))
     occluders: list = field(default_factory=list)
     tmpdir: str = ""
+    sentinel: np.ndarray | None = None  # (k, 4) control points of the sentinel curve, if any
 
 
 # -- procedural texture banks (deterministic, cached per process) -------------------------

@@ -1,0 +1,396 @@
+"""Lash thickness and colour from multi-view photos by differentiable rendering with depth
+of field (paper section 3.6).
+
+Per view: the lashes are removed from the photo by inpainting under a dilated mask of the
+projected strands; the lashes are rendered (thin-lens camera, the capture's lights) over
+that background; the L1 distance to the photo over the pixels near the lashes is the
+loss. Per lash, 6 control points of radius and of colour along the lash are optimised
+with Adam on their logarithms, from radius 0.02 mm and albedo 0.1 (the paper's start).
+
+Colour models:
+- ``diffuse``: an albedo per view, as the paper, so that highlights one view sees do not
+  leak into the others; the final albedo is the darkest over the views that see the lash.
+- ``hair``: eumelanin and pheomelanin of Mitsuba's ``hair`` BSDF, shared by all views
+  (its specular lobes are physical), needing the capture's lights.
+See ``lashgen.fit.render_fit`` for the renderer and its gradients.
+"""
+
+from dataclasses import dataclass, field
+from pathlib import Path
+import sys
+import time
+
+import numpy as np
+
+from lashgen.errors import LashgenError
+from lashgen.model.profiles import N_CONTROL
+
+MODELS = ("diffuse", "hair")
+POINTS = 16  # centre-line points per lash in the fit (15 curve segments)
+
+
+@dataclass
+class AppearanceSettings:
+    """Options of the fit. lr is Adam's step on log-parameters (0.1 = 10 % per step at
+    first), decayed geometrically to lr * lr_decay by the last iteration; pixel_fraction
+    renders a random share of each view's lash pixels per iteration (unbiased, cheaper)."""
+
+    model: str = "diffuse"
+    iterations: int = 50
+    spp: int = 16
+    lr: float = 0.1
+    lr_decay: float = 0.1
+    pixel_fraction: float = 1.0
+    views: list | None = None
+    views_per_iteration: int = 0  # 0: every view every iteration
+    resolution: tuple | None = None
+    edge_samples: int = 300  # edge samples per lash segment per view and iteration
+    background: str = "inpaint"  # or "true" (synthetic captures: truth/background_<view>.exr)
+    init_radius: float = 0.02
+    init_albedo: float = 0.1
+    init_melanin: tuple = (1.0, 0.3)
+    radius_bounds: tuple = (0.004, 0.08)
+    max_depth: int = 4
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.model not in MODELS:
+            raise LashgenError(f"--model: {self.model!r} is not one of {', '.join(MODELS)}")
+        if self.iterations < 0:
+            raise LashgenError(f"--iterations: {self.iterations} must be >= 0")
+        if self.spp < 2:
+            raise LashgenError(f"--spp: {self.spp} must be >= 2")
+        if not 0.0 < self.pixel_fraction <= 1.0:
+            raise LashgenError(f"--pixel-fraction: {self.pixel_fraction} must be in (0, 1]")
+        if self.background not in ("inpaint", "true"):
+            raise LashgenError(f"--background: {self.background!r} is not inpaint or true")
+
+
+@dataclass
+class AppearanceResult:
+    radius: np.ndarray  # (n, 6) mm
+    albedo: np.ndarray | None  # (n, 6, 3) diffuse model
+    melanin: np.ndarray | None  # (n, 6, 2) hair model
+    view_albedo: np.ndarray | None  # (V, n, 6, 3) per-view albedos (diffuse)
+    seen: np.ndarray  # (V, n) bool
+    report: dict = field(default_factory=dict)
+
+
+def resample_polyline(points, m):
+    """m points equally spaced in arc length along a polyline (k, 3)."""
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    t = np.linspace(0.0, s[-1], m)
+    return np.stack([np.interp(t, s, points[:, i]) for i in range(3)], axis=1)
+
+
+def _strand_points(strands, source):
+    pts = []
+    for i, s in enumerate(strands.lashes):
+        p = np.asarray(s.points, dtype=np.float64)
+        if len(p) < 2 or np.linalg.norm(np.diff(p, axis=0), axis=1).sum() < 0.1:
+            raise LashgenError(f"{source}: lashes[{i}]: needs at least 2 points spanning >= 0.1 mm")
+        pts.append(resample_polyline(p, POINTS))
+    if not pts:
+        raise LashgenError(f"{source}: holds no lashes")
+    return np.stack(pts)
+
+
+def _resize_view(view, resolution):
+    import cv2
+
+    w, h = resolution
+    if (w, h) == (view.camera.width, view.camera.height):
+        return view
+    img = cv2.resize(view.image, (w, h), interpolation=cv2.INTER_AREA)
+    from lashgen.fit.views import View
+
+    return View(view.name, view.camera.resized(w, h), img, view.path)
+
+
+class Adam:
+    def __init__(self, shapes, lr):
+        self.m = [np.zeros(s) for s in shapes]
+        self.v = [np.zeros(s) for s in shapes]
+        self.t = 0
+        self.lr = lr
+
+    def step(self, params, grads, lr):
+        self.t += 1
+        b1, b2 = 0.9, 0.99
+        out = []
+        for k, (p, g) in enumerate(zip(params, grads)):
+            self.m[k] = b1 * self.m[k] + (1 - b1) * g
+            self.v[k] = b2 * self.v[k] + (1 - b2) * g * g
+            mh = self.m[k] / (1 - b1 ** self.t)
+            vh = self.v[k] / (1 - b2 ** self.t)
+            out.append(p - lr * mh / (np.sqrt(vh) + 1e-12))
+        return out
+
+
+def _progress(it, total, loss, t_iter, quiet):
+    if quiet:
+        return
+    eta = (total - it - 1) * t_iter
+    print(f"\rfit-appearance: iteration {it + 1}/{total}  loss {loss:.5f}  {t_iter:.1f} s/it  "
+          f"ETA {time.strftime('%H:%M:%S', time.gmtime(eta))}", end="", file=sys.stderr, flush=True)
+
+
+def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False):
+    """Fit per-lash radius and colour profiles to a capture. Returns AppearanceResult."""
+    from lashgen.fit.inpaint import inpaint, lash_mask
+    from lashgen.fit.render_fit import (FitLashes, SparseView, melanin_rows_to_sigma, sigma_grad_to_melanin,
+                                        texture_tensor)
+    from lashgen.fit.views import load_views, strands_in_views
+    from lashgen.model import read_strands
+    from lashgen.render.backend import mitsuba
+    from lashgen.render.image import read_exr
+
+    s = settings or AppearanceSettings()
+    cap_dir = Path(capture_dir)
+    views, cap = load_views(cap_dir, names=s.views)
+    if s.resolution:
+        views = [_resize_view(v, s.resolution) for v in views]
+    strands_path = Path(strands_path) if strands_path else cap_dir / cap.get("strands", "strands.json")
+    strands = read_strands(strands_path)
+    points = _strand_points(strands, strands_path)
+    seen = strands_in_views(points, views)
+    if not seen.any():
+        raise LashgenError(f"{strands_path}: no lash is inside any view (wrong strands file, units or cameras?)")
+    lashes = FitLashes(points)
+    n = lashes.n
+    mi = mitsuba()
+    import drjit as dr
+
+    t0 = time.time()
+    radius = np.full((n, N_CONTROL), float(s.init_radius))
+    if s.model == "diffuse":
+        colour = np.full((len(views), n, N_CONTROL, 3), float(s.init_albedo))
+    else:
+        colour = np.broadcast_to(np.asarray(s.init_melanin, float), (n, N_CONTROL, 2)).copy()
+    scene, info, tex_key = _build_fit_scene(mi, cap_dir, cap, views, lashes, radius, colour, s)
+    params = mi.traverse(scene)
+    exposure = float(cap.get("exposure_scale", 1.0))
+    fit_views, view_info = [], []
+    for k, v in enumerate(views):
+        near = lash_mask(v.camera, points, radius_mm=s.radius_bounds[1], extra_px=2.0) > 0
+        ys, xs = np.nonzero(near)
+        if s.background == "true":
+            bg_path = cap_dir / "truth" / f"background_{v.name}.exr"
+            if not bg_path.exists():
+                raise LashgenError(f"{bg_path}: missing (capture with --backgrounds to fit on true backgrounds)")
+            bg = read_exr(bg_path)["RGB"]
+            if s.resolution:
+                import cv2
+
+                bg = cv2.resize(bg, (v.camera.width, v.camera.height), interpolation=cv2.INTER_AREA)
+        else:
+            hole = lash_mask(v.camera, points, radius_mm=0.05, extra_px=1.5)
+            bg = inpaint(v.image, hole)
+        fit_views.append(SparseView(mi, scene, k, v.camera, np.stack([xs, ys], 1), v.image[ys, xs], bg,
+                                    exposure=exposure, info=info, max_depth=s.max_depth))
+        z = v.camera.project(points[seen[k]])[1] if seen[k].any() else np.array([1.0])
+        view_info.append({"name": v.name, "pixels": int(len(xs)), "lashes_seen": int(seen[k].sum()),
+                          "blur_px_median": float(np.median(v.camera.blur_radius_px(z))),
+                          "lash_width_px_median": float(np.median(2 * 0.03 * v.camera.focal_px / z))})
+    total_px = sum(len(fv.pixels) for fv in fit_views)
+    setup = time.time() - t0
+
+    def set_state(r, col, view=None):
+        params["lashes.control_points"] = mi.Float(np.ravel(_with_sentinel(lashes.control_points(r), info))
+                                                   .astype(np.float32))
+        params[tex_key] = texture_tensor(mi, _rows(lashes, col, s.model, view, info))
+        params.update()
+
+    def refresh():
+        params.set_dirty(tex_key)
+        params.update()
+
+    log_r = np.log(radius)
+    log_c = np.log(colour)
+    adam = Adam([log_r.shape, log_c.shape], s.lr)
+    history = []
+    rng = np.random.default_rng([s.seed, 5])
+    for it in range(s.iterations):
+        t_it = time.time()
+        r, col = np.exp(log_r), np.exp(log_c)
+        g_r, g_c = np.zeros_like(r), np.zeros_like(col)
+        loss = 0.0
+        order = range(len(views)) if not s.views_per_iteration else \
+            rng.choice(len(views), min(s.views_per_iteration, len(views)), replace=False)
+        scale = len(views) / len(order)  # unbiased when sampling views
+        for k in order:
+            fv = fit_views[k]
+            set_state(r, col, k)
+            dr.enable_grad(params[tex_key])
+            params.update()
+            adj_img = np.zeros((fv.camera.height, fv.camera.width, 3))
+
+            def adjoint(values, idx, fv=fv, adj_img=adj_img):
+                g = np.sign(values - fv.photo[idx]) * (scale / (3 * total_px * s.pixel_fraction))
+                adj_img[fv.pixels[idx, 1], fv.pixels[idx, 0]] = g  # last call (odd half) is kept
+                return g
+
+            subset = None
+            if s.pixel_fraction < 1.0:
+                subset = np.sort(rng.choice(len(fv.pixels), max(1, int(s.pixel_fraction * len(fv.pixels))),
+                                            replace=False))
+            img = fv.render(spp=s.spp, seed=it * 131 + k, adjoint=adjoint, refresh=refresh, subset=subset)
+            photo = fv.photo if subset is None else fv.photo[subset]
+            loss += np.abs(img - photo).sum() / (3 * total_px) * scale / s.pixel_fraction
+            g_tex = np.asarray(dr.grad(params[tex_key]))[:, :, :].sum(axis=1)
+            dr.disable_grad(params[tex_key])
+            params.update()
+            g_rows = g_tex[: n * lashes.segments]
+            if s.model == "diffuse":
+                g_c[k] += lashes.rows_grad(g_rows)
+            else:
+                g_c += lashes.rows_grad(sigma_grad_to_melanin(g_rows))
+            adj_img = np.sign(adj_img) * (scale / (3 * total_px * s.pixel_fraction))
+            g_r += fv.radius_gradient(lashes, r, adj_img, samples_per_segment=s.edge_samples,
+                                      seed=it * 131 + k + 7)
+        lr = s.lr * s.lr_decay ** (it / max(1, s.iterations - 1))
+        log_r, log_c = adam.step([log_r, log_c], [g_r * r, g_c * col], lr)
+        log_r = np.clip(log_r, np.log(s.radius_bounds[0]), np.log(s.radius_bounds[1]))
+        hi = np.log(0.95) if s.model == "diffuse" else np.log(20.0)
+        log_c = np.clip(log_c, np.log(1e-3), hi)
+        dt = time.time() - t_it
+        history.append({"iteration": it, "loss": float(loss), "seconds": dt})
+        _progress(it, s.iterations, loss, dt, quiet)
+    if not quiet and s.iterations:
+        print(file=sys.stderr)
+    r, col = np.exp(log_r), np.exp(log_c)
+    # final residual per view and the Monte Carlo noise floor (two seeds of the final state);
+    # the first pass also times one plain forward render of the fitted pixels
+    final, floor = [], []
+    t_fwd = time.time()
+    for k, fv in enumerate(fit_views):
+        set_state(r, col, k)
+        fv.render(spp=s.spp, seed=8001 + k)
+    per_iteration = min(s.views_per_iteration or len(views), len(views))
+    forward_seconds = (time.time() - t_fwd) * per_iteration / len(views)  # the views one iteration renders
+    for k, fv in enumerate(fit_views):
+        set_state(r, col, k)
+        a = fv.render(spp=s.spp, seed=9001 + k)
+        b = fv.render(spp=s.spp, seed=9501 + k)
+        final.append(float(np.abs(a - fv.photo).mean()))
+        floor.append(float(np.abs(a - b).mean() / np.sqrt(2)))
+        view_info[k].update(loss=final[-1], noise_floor=floor[-1])
+    albedo = melanin = view_albedo = None
+    if s.model == "diffuse":
+        view_albedo = col
+        masked = np.where(seen[:, :, None, None], col, np.inf)
+        albedo = masked.min(axis=0)  # the darkest view: highlights are not albedo
+        albedo = np.where(np.isfinite(albedo), albedo, s.init_albedo)
+    else:
+        melanin = col
+    weights = np.array([len(fv.pixels) for fv in fit_views], float)
+    report = {"version": 1, "model": s.model, "iterations": s.iterations, "spp": s.spp,
+              "resolution": [views[0].camera.width, views[0].camera.height], "lashes": n,
+              "lashes_seen": int(seen.any(axis=0).sum()), "setup_seconds": setup,
+              "seconds": time.time() - t0, "loss": float(np.average(final, weights=weights)),
+              "noise_floor": float(np.average(floor, weights=weights)), "views": view_info,
+              "forward_seconds": forward_seconds,
+              "history": history}
+    report["loss_over_floor"] = report["loss"] / max(report["noise_floor"], 1e-12)
+    return AppearanceResult(r, albedo, melanin, view_albedo, seen, report)
+
+
+def _with_sentinel(ctrl, info):
+    """Append the sentinel curve (see scene.write_lash_curves) to the control points."""
+    return np.concatenate([ctrl, info.sentinel[None]]) if info.sentinel is not None else ctrl
+
+
+def _rows(lashes, colour, model, view, info):
+    if model == "diffuse":
+        rows = lashes.rows(colour[view])
+    else:
+        from lashgen.fit.render_fit import melanin_rows_to_sigma
+
+        rows = melanin_rows_to_sigma(lashes.rows(colour))
+    if info.sentinel is not None:
+        rows = np.concatenate([rows, np.repeat(rows[-1:], lashes.segments, axis=0)])
+    return rows
+
+
+def _build_fit_scene(mi, cap_dir, cap, views, lashes, radius, colour, s):
+    """Mitsuba scene: one thin-lens sensor per view, the lashes as one bsplinecurve shape,
+    the eye region as a grey occluder, and the capture's lights (a uniform environment
+    when the capture has none)."""
+    import os
+    import tempfile
+
+    from lashgen.render.curves import curve_file_text
+    from lashgen.render.scene import SceneInfo, light_dicts, sensor_dict, _bitmap
+
+    work = tempfile.mkdtemp(prefix="lashgen-fit-")
+    scene = {"type": "scene", "integrator": {"type": "path", "max_depth": int(s.max_depth)}}
+    for k, v in enumerate(views):
+        scene[f"sensor_{k:02d}"] = sensor_dict(mi, v.camera, spp=s.spp)
+    lights = cap.get("lights") or [{"name": "env", "type": "environment", "top": 1.0, "bottom": 1.0,
+                                    "colour_temperature": 6500}]
+    scene.update(light_dicts(mi, lights, np.asarray(cap.get("light_target", [0, 1.5, 11.0]), float)))
+    info = SceneInfo(lash_count=lashes.n, segments_per_lash=lashes.segments)
+    eye_mesh = cap.get("eye_mesh")
+    # sentinel curve (see scene.write_lash_curves): a tiny lash 10 m behind the lashes, away
+    # from the cameras, where no ray of the fit ever goes
+    towards_cameras = np.mean([v.camera.origin for v in views], axis=0) - lashes.points[:, 0].mean(axis=0)
+    centre = lashes.points[:, 0].mean(axis=0) - 1e4 * towards_cameras / np.linalg.norm(towards_cameras)
+    if eye_mesh and (cap_dir / eye_mesh).exists():
+        scene["eye"] = {"type": "obj", "filename": str(cap_dir / eye_mesh),
+                        "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.3, 0.25, 0.22]}}}
+    sentinel = np.concatenate([centre + np.arange(POINTS + 2)[:, None] * [0, 0, 1e-3],
+                               np.full((POINTS + 2, 1), 1e-4)], axis=1)
+    info.sentinel = sentinel
+    ctrl = _with_sentinel(lashes.control_points(radius), info)
+    path = os.path.join(work, "lashes.txt")
+    with open(path, "w") as f:
+        f.write(curve_file_text(ctrl))
+    rows = _rows(lashes, colour, s.model, 0, info)
+    tex = _bitmap(mi, np.repeat(rows[:, None, :], 2, axis=1), raw=True, nearest=True, wrap="clamp")
+    if s.model == "hair":
+        bsdf = {"type": "hair", "sigma_a": tex, "longitudinal_roughness": 0.25, "azimuthal_roughness": 0.3,
+                "scale_tilt": 2.0}
+        key = "lashes.bsdf.sigma_a.data"
+    else:
+        bsdf = {"type": "diffuse", "reflectance": tex}
+        key = "lashes.bsdf.reflectance.data"
+    scene["lashes"] = {"type": "bsplinecurve", "filename": path, "bsdf": bsdf}
+    sc = mi.load_dict(scene)
+    for shape in sc.shapes():
+        if not shape.is_mesh():
+            info.lash_shape = shape
+    return sc, info, key
+
+
+def write_result(result, strands_path, out_path, *, report_path=None):
+    """The fitted strands (same lashes, same order) with radius and albedo / melanin per
+    point from the profiles, and the per-view report beside it."""
+    from lashgen.fit.render_fit import profile_matrix
+    from lashgen.model import read_strands, write_strands
+    from lashgen.model.strands import Strand, Strands
+
+    src = read_strands(strands_path)
+    out = []
+    for i, s in enumerate(src.lashes):
+        seg = np.linalg.norm(np.diff(s.points, axis=0), axis=1)
+        t = np.concatenate([[0.0], np.cumsum(seg)]) / max(seg.sum(), 1e-12)
+        w = profile_matrix(t)
+        radius = w @ result.radius[i]
+        albedo = w @ result.albedo[i] if result.albedo is not None else None
+        melanin = w @ result.melanin[i] if result.melanin is not None else None
+        params = dict(s.params or {})
+        params["thickness"] = [float(x) for x in result.radius[i]]
+        if albedo is not None:
+            params["albedo"] = [[float(c) for c in a] for a in result.albedo[i]]
+        if melanin is not None:
+            params["eumelanin"] = [float(x) for x in result.melanin[i, :, 0]]
+            params["pheomelanin"] = [float(x) for x in result.melanin[i, :, 1]]
+        out.append(Strand(s.eyelid, s.points, radius, None if albedo is None else np.clip(albedo, 0, 1), melanin,
+                          params))
+    write_strands(Strands(out), out_path)
+    report_path = Path(report_path) if report_path else Path(out_path).with_suffix(".report.json")
+    from lashgen.fileio import write_json
+
+    write_json(report_path, result.report)
+    return report_path

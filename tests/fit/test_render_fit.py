@@ -1,0 +1,124 @@
+"""The appearance fit's renderer: linear maps, and gradients w.r.t. lash radius and colour
+against central finite differences of the true-geometry render under depth of field."""
+
+import numpy as np
+import pytest
+
+from lashgen.fit.render_fit import FitLashes, profile_matrix
+
+
+@pytest.fixture(scope="module")
+def fit_lashes():
+    from lashgen.model import default_params, sample_lashes
+
+    pts, _ = sample_lashes(default_params(), None, 2).curves(16)
+    return FitLashes(pts)
+
+
+def test_control_points_pass_through_the_centre_lines(fit_lashes):
+    from lashgen.render.curves import bspline_eval
+
+    r = np.random.default_rng(0).uniform(0.01, 0.04, (fit_lashes.n, 6))
+    ctrl = fit_lashes.control_points(r)
+    ev = bspline_eval(ctrl, np.linspace(0, 1, 16))
+    assert np.abs(ev[..., :3] - fit_lashes.points).max() < 1e-9
+    # the curve radius at the points is the profile there
+    assert np.allclose(ev[..., 3], r @ profile_matrix(np.linspace(0, 1, 16)).T, atol=1e-9)
+
+
+def test_gradient_maps_are_the_adjoints_of_the_forward_maps(fit_lashes):
+    rng = np.random.default_rng(1)
+    p = rng.normal(size=(fit_lashes.n, 6, 3))
+    g = rng.normal(size=(fit_lashes.n * fit_lashes.segments, 3))
+    assert np.isclose(np.sum(fit_lashes.rows(p) * g), np.sum(p * fit_lashes.rows_grad(g)))
+    r = rng.uniform(0.03, 0.05, size=(fit_lashes.n, 6))  # keeps every control radius above the floor
+    gc = rng.normal(size=(fit_lashes.n, fit_lashes.m + 2))
+    ctrl_r = fit_lashes.control_points(r)[..., 3]
+    assert np.isclose(np.sum(ctrl_r * gc), np.sum(r * fit_lashes.ctrl_grad(gc)), rtol=1e-9)
+
+
+@pytest.fixture(scope="module")
+def fd_setup(tmp_path_factory):
+    """Twenty lashes of a capture seen by one close, strongly defocused thin-lens camera."""
+    from lashgen.capture import run_capture
+    from lashgen.fit import appearance as A
+    from lashgen.fit.inpaint import lash_mask
+    from lashgen.fit.render_fit import SparseView
+    from lashgen.fit.views import load_views
+    from lashgen.model import read_strands
+    from lashgen.render.backend import mitsuba
+
+    mi = mitsuba()
+    cap = tmp_path_factory.mktemp("cap")
+    run_capture(cap, seed=4, resolution=(240, 180), spp=4, lash_model="diffuse", views=["cam05"], quiet=True)
+    views, capj = load_views(cap)
+    cam = views[0].camera
+    cam.aperture_radius = 12.0  # a few pixels of defocus blur across the lashes' depth range
+    pts = A._strand_points(read_strands(cap / "strands.json"), "strands")[::10][:20]
+    lashes = FitLashes(pts)
+    s = A.AppearanceSettings(model="diffuse")
+    r = np.full((lashes.n, 6), 0.03)
+    col = np.full((1, lashes.n, 6, 3), 0.08)
+    scene, info, key = A._build_fit_scene(mi, cap, capj, views, lashes, r, col, s)
+    params = mi.traverse(scene)
+    near = lash_mask(cam, pts, radius_mm=0.08, extra_px=3) > 0
+    ys, xs = np.nonzero(near)
+    bg = np.full((cam.height, cam.width, 3), 0.3, np.float32)
+    view = SparseView(mi, scene, 0, cam, np.stack([xs, ys], 1), np.zeros((len(xs), 3)), bg,
+                      exposure=capj["exposure_scale"], info=info)
+
+    def set_state(radius, colour):
+        params["lashes.control_points"] = mi.Float(np.ravel(A._with_sentinel(lashes.control_points(radius), info))
+                                                   .astype(np.float32))
+        from lashgen.fit.render_fit import texture_tensor
+        params[key] = texture_tensor(mi, A._rows(lashes, colour, "diffuse", 0, info))
+        params.update()
+
+    set_state(r * 1.3, col * 0.6)  # the 'photo': thicker, darker lashes
+    view.photo = view.render(spp=32, seed=1)
+    blur = cam.blur_radius_px(cam.project(pts)[1])
+    return mi, params, key, view, lashes, r, col, set_state, blur
+
+
+def test_radius_and_colour_gradients_match_finite_differences_under_depth_of_field(fd_setup):
+    import drjit as dr
+
+    mi, params, key, view, lashes, r, col, set_state, blur = fd_setup
+    assert np.percentile(blur, 90) > 2.0  # the check runs under real defocus
+    n = 3 * len(view.pixels)
+
+    def loss(radius, colour):  # the same samples for every evaluation: correlated differences
+        set_state(radius, colour)
+        return np.abs(view.render(spp=128, seed=5) - view.photo).sum() / n
+
+    set_state(r, col)
+    dr.enable_grad(params[key])
+    params.update()
+    adj = np.zeros((view.camera.height, view.camera.width, 3))
+
+    def adjoint(values, idx):
+        g = np.sign(values - view.photo[idx]) / n
+        adj[view.pixels[idx, 1], view.pixels[idx, 0]] = g
+        return g
+
+    view.render(spp=128, seed=5, adjoint=adjoint, decorrelate=False,
+                refresh=lambda: (params.set_dirty(key), params.update()))
+    g_tex = np.asarray(dr.grad(params[key])).sum(axis=1)
+    dr.disable_grad(params[key])
+    params.update()
+    g_col = lashes.rows_grad(g_tex[: lashes.n * lashes.segments])
+    g_r = view.radius_gradient(lashes, r, adj, samples_per_segment=5000, seed=3)
+    h = 0.05  # relative step of a global scale on all radii / all albedos
+    fd_r = (loss(r * (1 + h), col) - loss(r * (1 - h), col)) / (2 * h)
+    fd_c = (loss(r, col * (1 + h)) - loss(r, col * (1 - h))) / (2 * h)
+    # tolerance 5 % (measured at this aperture: radius 1.02, colour 1.00; over apertures
+    # 0-12 mm the radius ratio stayed within 1.02-1.06, the rest being sampling noise)
+    assert np.sum(g_r * r) / fd_r == pytest.approx(1.0, abs=0.05)
+    assert np.sum(g_col * col[0]) / fd_c == pytest.approx(1.0, abs=0.05)
+    # and per half of each profile (root side, tip side): noisier, 15 %
+    for cps in (slice(0, 3), slice(3, 6)):
+        rp, rm = r.copy(), r.copy()
+        rp[:, cps] *= 1 + h
+        rm[:, cps] *= 1 - h
+        fd = (loss(rp, col) - loss(rm, col)) / (2 * h)
+        assert np.sum(g_r[:, cps] * r[:, cps]) / fd == pytest.approx(1.0, abs=0.15)

@@ -1,0 +1,98 @@
+"""Benchmark and accuracy of ``lashgen fit-appearance`` on synthetic captures with truth.
+
+    python tools/bench_fit_appearance.py --capture DIR [--model diffuse] [--views cam05 cam06]
+        [--iterations 50] [--spp 16] [--background inpaint|true] [--resolution WxH]
+    python tools/bench_fit_appearance.py --make DIR --resolution 640x480 --model diffuse --seed 1
+        (renders the capture first: lashgen capture ... --backgrounds)
+
+Scores against truth.json (never read by the fit): per-lash mean radius relative error
+(median, 90th percentile), colour error (diffuse: mean linear-RGB albedo difference; hair:
+relative eumelanin / pheomelanin error), over the lashes seen by at least one view;
+residual vs Monte Carlo noise floor; wall time, and one iteration vs one forward render of
+the same pixels at the same spp.
+"""
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def score(result, truth):
+    lashes = truth["lashes"]
+    r_true = np.array([l["params"]["thickness"] for l in lashes])
+    seen = result.seen.any(axis=0)
+    rel = np.abs(result.radius.mean(1) / r_true.mean(1) - 1)[seen]
+    out = {"lashes": int(len(lashes)), "seen": int(seen.sum()),
+           "radius_rel_err_median": float(np.median(rel)), "radius_rel_err_p90": float(np.percentile(rel, 90))}
+    if result.albedo is not None:
+        a_true = np.array([l["params"]["albedo"] for l in lashes])  # (n, 6, 3)
+        err = np.abs(result.albedo.mean(1) - a_true.mean(1)).mean(1)[seen]
+        out.update(albedo_err_median=float(np.median(err)), albedo_err_p90=float(np.percentile(err, 90)))
+    if result.melanin is not None:
+        eu = np.array([l["params"]["eumelanin"] for l in lashes]).mean(1)
+        ph = np.array([l["params"]["pheomelanin"] for l in lashes]).mean(1)
+        e1 = np.abs(result.melanin[..., 0].mean(1) / eu - 1)[seen]
+        e2 = np.abs(result.melanin[..., 1].mean(1) / ph - 1)[seen]
+        out.update(eumelanin_rel_err_median=float(np.median(e1)), eumelanin_rel_err_p90=float(np.percentile(e1, 90)),
+                   pheomelanin_rel_err_median=float(np.median(e2)))
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--capture")
+    ap.add_argument("--make")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--model", default="diffuse")
+    ap.add_argument("--views", nargs="*")
+    ap.add_argument("--iterations", type=int, default=50)
+    ap.add_argument("--spp", type=int, default=16)
+    ap.add_argument("--capture-spp", type=int, default=64)
+    ap.add_argument("--views-per-iteration", type=int, default=0)
+    ap.add_argument("--edge-samples", type=int, default=300)
+    ap.add_argument("--pixel-fraction", type=float, default=1.0)
+    ap.add_argument("--background", default="inpaint")
+    ap.add_argument("--resolution")
+    ap.add_argument("--json", help="append the result to this JSON list file")
+    args = ap.parse_args()
+    res = tuple(int(x) for x in args.resolution.split("x")) if args.resolution else None
+    if args.make:
+        from lashgen.capture import run_capture
+
+        t = time.time()
+        run_capture(args.make, seed=args.seed, resolution=res, spp=args.capture_spp, lash_model=args.model,
+                    views=args.views, backgrounds=True)
+        print(f"capture rendered in {time.time() - t:.0f} s")
+        args.capture = args.make
+        res = None
+    from lashgen.fit.appearance import AppearanceSettings, fit_appearance
+
+    s = AppearanceSettings(model=args.model, iterations=args.iterations, spp=args.spp, views=args.views,
+                           views_per_iteration=args.views_per_iteration, resolution=res,
+                           edge_samples=args.edge_samples, background=args.background,
+                           pixel_fraction=args.pixel_fraction)
+    result = fit_appearance(args.capture, settings=s)
+    truth = json.loads((Path(args.capture) / "truth.json").read_text())
+    out = score(result, truth)
+    rep = result.report
+    its = [h["seconds"] for h in rep["history"]]
+    out.update(model=args.model, views=len(rep["views"]), background=args.background, iterations=args.iterations,
+               spp=args.spp, resolution=rep["resolution"], loss=rep["loss"], noise_floor=rep["noise_floor"],
+               loss_over_floor=rep["loss_over_floor"], seconds=rep["seconds"],
+               seconds_per_iteration=float(np.median(its)) if its else 0.0)
+    # one forward render of the same pixels at the same spp, for the iteration-cost ratio
+    out["forward_seconds"] = rep.get("forward_seconds")
+    if out["forward_seconds"]:
+        out["iteration_over_forward"] = out["seconds_per_iteration"] / out["forward_seconds"]
+    print(json.dumps(out, indent=1))
+    if args.json:
+        p = Path(args.json)
+        old = json.loads(p.read_text()) if p.exists() else []
+        p.write_text(json.dumps(old + [out], indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
