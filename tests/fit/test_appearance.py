@@ -1,0 +1,103 @@
+"""``lashgen fit-appearance`` end to end on a tiny synthetic capture, and its errors."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from lashgen.cli import main
+from lashgen.errors import LashgenError
+from lashgen.model import read_strands
+
+
+@pytest.fixture(scope="module")
+def capture(tmp_path_factory):
+    from lashgen.capture import run_capture
+
+    d = tmp_path_factory.mktemp("cap")
+    run_capture(d, seed=2, resolution=(160, 120), spp=4, lash_model="diffuse", views=["cam05", "cam06"],
+                backgrounds=True, quiet=True)
+    return d
+
+
+def test_fit_writes_the_same_lashes_with_radius_and_colour(capture, tmp_path):
+    out = tmp_path / "fit.json"
+    assert main(["fit-appearance", str(capture), "--out", str(out), "--iterations", "3", "--spp", "4",
+                 "--edge-samples", "20", "--quiet"]) == 0
+    geo, fit = read_strands(capture / "strands.json"), read_strands(out)
+    assert len(fit) == len(geo)
+    for a, b in zip(geo.lashes[:20], fit.lashes[:20]):
+        assert a.eyelid == b.eyelid and np.allclose(a.points, b.points, atol=1e-5)
+        assert b.radius is not None and len(b.radius) == len(b.points) and (b.radius > 0).all()
+        assert b.albedo.shape == (len(b.points), 3)
+        assert len(b.params["thickness"]) == 6
+    report = json.loads((tmp_path / "fit.report.json").read_text())
+    assert report["model"] == "diffuse" and len(report["views"]) == 2
+    for v in report["views"]:
+        assert {"name", "loss", "noise_floor", "pixels", "blur_px_median", "lash_width_px_median"} <= set(v)
+    assert len(report["history"]) == 3
+    assert report["history"][-1]["loss"] < report["history"][0]["loss"]  # it fits
+
+
+def test_hair_model_and_true_backgrounds(capture, tmp_path):
+    from lashgen.fit.appearance import AppearanceSettings, fit_appearance
+
+    s = AppearanceSettings(model="hair", iterations=2, spp=4, edge_samples=10, background="true", views=["cam05"])
+    r = fit_appearance(capture, settings=s, quiet=True)
+    assert r.melanin.shape == (r.radius.shape[0], 6, 2) and r.albedo is None
+    assert r.report["views"][0]["name"] == "cam05"
+
+
+def broken(capture, tmp_path, edit):
+    d = tmp_path / "c"
+    shutil.copytree(capture, d)
+    cap = json.loads((d / "capture.json").read_text())
+    edit(d, cap)
+    (d / "capture.json").write_text(json.dumps(cap))
+    return d
+
+
+def test_bad_captures_give_clear_errors(capture, tmp_path):
+    from lashgen.fit.appearance import AppearanceSettings, fit_appearance
+
+    s = AppearanceSettings(iterations=0, spp=2)
+
+    def drop_camera(d, cap):
+        for key in ("to_world", "K", "world_to_camera"):
+            del cap["views"][0][key]
+    with pytest.raises(LashgenError, match=r"views\[0\]: to_world: missing"):
+        fit_appearance(broken(capture, tmp_path / "a", drop_camera), settings=s, quiet=True)
+
+    def wrong_size(d, cap):
+        cap["views"][1]["width"] = 200
+        cap["views"][1]["K"][0][2] = 100
+    with pytest.raises(LashgenError, match=r"cam06.exr: image is 160x120 but the view says 200x120"):
+        fit_appearance(broken(capture, tmp_path / "b", wrong_size), settings=s, quiet=True)
+
+    def far_strands(d, cap):
+        st = json.loads((d / "strands.json").read_text())
+        for lash in st["lashes"]:
+            lash["points"] = [[p[0] + 500, p[1], p[2]] for p in lash["points"]]
+        (d / "strands.json").write_text(json.dumps(st))
+    with pytest.raises(LashgenError, match="no lash is inside any view"):
+        fit_appearance(broken(capture, tmp_path / "c", far_strands), settings=s, quiet=True)
+    with pytest.raises(LashgenError, match="capture file not found"):
+        fit_appearance(tmp_path / "nowhere", settings=s, quiet=True)
+    with pytest.raises(LashgenError, match=r"--model: 'fur' is not one of"):
+        AppearanceSettings(model="fur")
+
+
+def test_opencv_extrinsics_alone_are_enough(capture, tmp_path):
+    """A real capture may give only K and world_to_camera: the camera is rebuilt exactly."""
+    from lashgen.fit.views import load_views
+
+    def opencv_only(d, cap):
+        for v in cap["views"]:
+            del v["to_world"], v["fov"]
+    d = broken(capture, tmp_path, opencv_only)
+    a, _ = load_views(capture)
+    b, _ = load_views(d)
+    pts = np.random.default_rng(0).normal(0, 5, (30, 3)) + [0, 2, 11]
+    for va, vb in zip(a, b):
+        assert np.allclose(va.camera.project(pts)[0], vb.camera.project(pts)[0], atol=1e-6)
