@@ -10,7 +10,8 @@ Output folder:
                    point and every lash's model parameters, plus the lash model used
   eye.obj          the eye region (all meshes); eye_skin.obj + eye_skin.lashgen.json the
                    skin as a registered mesh (loadable with --eye)
-  truth/background_<cam>.exr   with --backgrounds: each view rendered without lashes
+  truth/background_<cam>.exr   with --backgrounds: each view behind its lashes (camera
+                   rays pass through them, their shadows are kept), to evaluate fits
 """
 
 import json
@@ -38,6 +39,19 @@ def capture_individual(seed, *, params=None, eye=None):
     region = build_eye_region(random_morphology(morph_rng).replace(aperture=1.0)) if eye is None else load_eye(eye)
     lashes = sample_lashes(person, region, int(rng.integers(2 ** 31)))
     return person, region, lashes
+
+
+def write_backgrounds(mi, region, lashes, cams, rig, look, *, spp, seed, scale, out):
+    """truth/background_<cam>.exr: each view behind its lashes, their shadows kept."""
+    from lashgen.render.behind import render_behind_lashes
+    from lashgen.render.image import write_exr
+    from lashgen.render.scene import build_scene
+
+    scene, info = build_scene(mi, region, lashes, cams, rig.lights, look, spp=spp, target=rig.target,
+                              workdir=str(out.parent / ".work"))
+    for i, cam in enumerate(cams):
+        linear = render_behind_lashes(mi, scene, info, sensor_index=i, spp=spp, seed=int(seed) * 100 + 50 + i)
+        write_exr(out / f"background_{cam.name}.exr", {"RGB": linear * scale})
 
 
 def run_capture(out_dir, *, seed=0, resolution=None, spp=64, lash_model="hair", rig="capture12", eye=None,
@@ -81,13 +95,10 @@ def run_capture(out_dir, *, seed=0, resolution=None, spp=64, lash_model="hair", 
             print(f"\rcapture: view {i + 1}/{len(cams)} ({time.time() - t0:.0f} s)", end="", file=sys.stderr)
     if not quiet:
         print(file=sys.stderr)
-    if backgrounds:  # the same views without lashes: the true backgrounds, for evaluating fits
+    if backgrounds:
+        # what each photo shows behind its lashes (their shadows included)
         (out / "truth").mkdir(exist_ok=True)
-        bare, _ = build_scene(mi, region, None, cams, r.lights, look, spp=spp, target=r.target,
-                              include_lashes=False, workdir=str(out / ".work"))
-        for i, cam in enumerate(cams):
-            linear = np.asarray(mi.render(bare, sensor=i, spp=spp, seed=int(seed) * 100 + 50 + i), dtype=np.float32)
-            write_exr(out / "truth" / f"background_{cam.name}.exr", {"RGB": linear * scale})
+        write_backgrounds(mi, region, lashes, cams, r, look, spp=spp, seed=seed, scale=scale, out=out / "truth")
     write_eye_mesh(region, out / "eye.obj")
     registered = None
     if region.implantation_vertices:

@@ -57,6 +57,7 @@ def main():
     ap.add_argument("--background", default="inpaint")
     ap.add_argument("--resolution")
     ap.add_argument("--json", help="append the result to this JSON list file")
+    ap.add_argument("--dump", help="save fitted and true profiles to this .npz")
     args = ap.parse_args()
     res = tuple(int(x) for x in args.resolution.split("x")) if args.resolution else None
     if args.make:
@@ -88,6 +89,15 @@ def main():
     if out["forward_seconds"]:
         out["iteration_over_forward"] = out["seconds_per_iteration"] / out["forward_seconds"]
     print(json.dumps(out, indent=1))
+    if args.dump:
+        lashes = truth["lashes"]
+        np.savez(args.dump, radius=result.radius, albedo=result.albedo if result.albedo is not None else 0,
+                 melanin=result.melanin if result.melanin is not None else 0, seen=result.seen,
+                 radius_true=np.array([l["params"]["thickness"] for l in lashes]),
+                 albedo_true=np.array([l["params"]["albedo"] for l in lashes]),
+                 melanin_true=np.stack([np.array([l["params"]["eumelanin"] for l in lashes]),
+                                        np.array([l["params"]["pheomelanin"] for l in lashes])], -1),
+                 view_albedo=result.view_albedo if result.view_albedo is not None else 0)
     if args.json:
         p = Path(args.json)
         old = json.loads(p.read_text()) if p.exists() else []
