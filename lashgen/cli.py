@@ -171,7 +171,8 @@ def cmd_fit_appearance(args):
                                   views_per_iteration=args.views_per_iteration,
                                   resolution=_resolution(args.resolution) if args.resolution else None,
                                   edge_samples=args.edge_samples, background=args.background, seed=args.seed,
-                                  pixel_fraction=args.pixel_fraction)
+                                  pixel_fraction=args.pixel_fraction, shadows=not args.no_shadows,
+                                  shadow_updates=args.shadow_updates)
     strands = args.strands or str(Path(args.capture) / "strands.json")
     result = fit_appearance(args.capture, strands_path=strands, settings=settings, quiet=args.quiet)
     report = write_result(result, strands, args.out, report_path=args.report)
@@ -259,7 +260,8 @@ def build_parser():
     sp.add_argument("--params", help="parameter file (default: a random person from the seed)")
     sp.add_argument("--views", nargs="*", help="camera names to render (default: all)")
     sp.add_argument("--backgrounds", action="store_true",
-                    help="also render every view without lashes (truth/background_<view>.exr)")
+                    help="also render what every view shows behind its lashes, their shadows kept "
+                         "(truth/background_<view>.exr)")
     sp.set_defaults(func=cmd_capture)
 
     sp = sub.add_parser("fit-appearance", help="fit lash radius and colour profiles to a capture's photos")
@@ -279,6 +281,10 @@ def build_parser():
                     help="share of each view's lash pixels rendered per iteration (default 1)")
     sp.add_argument("--background", choices=["inpaint", "true"], default="inpaint",
                     help="inpaint the lashes out (default) or use truth/background_<view>.exr")
+    sp.add_argument("--no-shadows", action="store_true",
+                    help="do not darken inpainted backgrounds by the lashes' shadows (rendered on the eye mesh)")
+    sp.add_argument("--shadow-updates", type=int, default=3,
+                    help="times the lash shadows are re-rendered from the current radii (default 3)")
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--quiet", action="store_true")
     sp.set_defaults(func=cmd_fit_appearance)

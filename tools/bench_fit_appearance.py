@@ -3,7 +3,7 @@
     python tools/bench_fit_appearance.py --capture DIR [--model diffuse] [--views cam05 cam06]
         [--iterations 50] [--spp 16] [--background inpaint|true] [--resolution WxH]
     python tools/bench_fit_appearance.py --make DIR --resolution 640x480 --model diffuse --seed 1
-        (renders the capture first: lashgen capture ... --backgrounds)
+        [--backgrounds]  (renders the capture first, then fits it)
 
 Scores against truth.json (never read by the fit): per-lash mean radius relative error
 (median, 90th percentile), colour error (diffuse: mean linear-RGB albedo difference; hair:
@@ -58,6 +58,10 @@ def main():
     ap.add_argument("--resolution")
     ap.add_argument("--json", help="append the result to this JSON list file")
     ap.add_argument("--dump", help="save fitted and true profiles to this .npz")
+    ap.add_argument("--no-shadows", action="store_true", help="inpainted backgrounds without lash shadows")
+    ap.add_argument("--shadow-updates", type=int, default=3)
+    ap.add_argument("--shadow-spp", type=int, default=8)
+    ap.add_argument("--backgrounds", action="store_true", help="with --make: also render true backgrounds")
     args = ap.parse_args()
     res = tuple(int(x) for x in args.resolution.split("x")) if args.resolution else None
     if args.make:
@@ -65,7 +69,7 @@ def main():
 
         t = time.time()
         run_capture(args.make, seed=args.seed, resolution=res, spp=args.capture_spp, lash_model=args.model,
-                    views=args.views, backgrounds=True)
+                    views=args.views, backgrounds=args.backgrounds)
         print(f"capture rendered in {time.time() - t:.0f} s")
         args.capture = args.make
         res = None
@@ -74,7 +78,8 @@ def main():
     s = AppearanceSettings(model=args.model, iterations=args.iterations, spp=args.spp, views=args.views,
                            views_per_iteration=args.views_per_iteration, resolution=res,
                            edge_samples=args.edge_samples, background=args.background,
-                           pixel_fraction=args.pixel_fraction)
+                           pixel_fraction=args.pixel_fraction, shadows=not args.no_shadows,
+                           shadow_updates=args.shadow_updates, shadow_spp=args.shadow_spp)
     result = fit_appearance(args.capture, settings=s)
     truth = json.loads((Path(args.capture) / "truth.json").read_text())
     out = score(result, truth)
@@ -82,6 +87,8 @@ def main():
     its = [h["seconds"] for h in rep["history"]]
     out.update(model=args.model, views=len(rep["views"]), background=args.background, iterations=args.iterations,
                spp=args.spp, resolution=rep["resolution"], loss=rep["loss"], noise_floor=rep["noise_floor"],
+               shadows=rep.get("shadows"), shadow_seconds=rep.get("shadow_seconds"), pixel_fraction=args.pixel_fraction,
+               views_per_iteration=args.views_per_iteration,
                loss_over_floor=rep["loss_over_floor"], seconds=rep["seconds"],
                seconds_per_iteration=float(np.median(its)) if its else 0.0)
     # one forward render of the same pixels at the same spp, for the iteration-cost ratio

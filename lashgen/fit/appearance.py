@@ -27,6 +27,7 @@ from lashgen.model.profiles import N_CONTROL
 
 MODELS = ("diffuse", "hair")
 POINTS = 16  # centre-line points per lash in the fit (15 curve segments)
+SHADOW_STRIDE = 2  # lash shadows are soft: their ratio is rendered on every 2nd pixel
 
 
 @dataclass
@@ -52,6 +53,9 @@ class AppearanceSettings:
     radius_bounds: tuple = (0.004, 0.08)
     max_depth: int = 4
     seed: int = 0
+    shadows: bool = True  # darken inpainted backgrounds by the lashes' shadows (needs the eye mesh)
+    shadow_spp: int = 8
+    shadow_updates: int = 3  # times the shadows are recomputed from the current radii
 
     def __post_init__(self):
         if self.model not in MODELS:
@@ -62,6 +66,10 @@ class AppearanceSettings:
             raise LashgenError(f"--spp: {self.spp} must be >= 2")
         if not 0.0 < self.pixel_fraction <= 1.0:
             raise LashgenError(f"--pixel-fraction: {self.pixel_fraction} must be in (0, 1]")
+        if self.shadow_updates < 0:
+            raise LashgenError(f"--shadow-updates: {self.shadow_updates} must be >= 0")
+        if self.shadow_spp < 1:
+            raise LashgenError(f"shadow_spp: {self.shadow_spp} must be >= 1")
         if self.background not in ("inpaint", "true"):
             raise LashgenError(f"--background: {self.background!r} is not inpaint or true")
 
@@ -171,7 +179,9 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
     scene, info, tex_key = _build_fit_scene(mi, cap_dir, cap, views, lashes, radius, colour, s)
     params = mi.traverse(scene)
     exposure = float(cap.get("exposure_scale", 1.0))
-    fit_views, view_info = [], []
+    import cv2
+
+    fit_views, view_info, holes, inpainted, shadow_px = [], [], [], [], []
     for k, v in enumerate(views):
         near = lash_mask(v.camera, points, radius_mm=s.radius_bounds[1], extra_px=2.0) > 0
         ys, xs = np.nonzero(near)
@@ -187,6 +197,11 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
         else:
             hole = lash_mask(v.camera, points, radius_mm=0.05, extra_px=1.5)
             bg = inpaint(v.image, hole)
+            holes.append(hole)
+            inpainted.append(bg)
+            # where the shadow ratio is needed: the hole and the rim inpainting reads from
+            ring = cv2.dilate(hole, np.ones((15, 15), np.uint8))[::SHADOW_STRIDE, ::SHADOW_STRIDE]
+            shadow_px.append(np.stack(np.nonzero(ring)[::-1], 1) * SHADOW_STRIDE)
         fit_views.append(SparseView(mi, scene, k, v.camera, np.stack([xs, ys], 1), v.image[ys, xs], bg,
                                     exposure=exposure, info=info, max_depth=s.max_depth))
         z = v.camera.project(points[seen[k]])[1] if seen[k].any() else np.array([1.0])
@@ -206,6 +221,30 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
         params.set_dirty(tex_key)
         params.update()
 
+    # lash shadows on inpainted backgrounds: recomputed from the current radii a few times
+    has_eye = bool(cap.get("eye_mesh")) and (cap_dir / cap["eye_mesh"]).exists()
+    shade = s.shadows and s.background == "inpaint" and has_eye and s.shadow_updates > 0
+    shadow_at = set(np.linspace(0, max(s.iterations - 1, 0), s.shadow_updates).astype(int).tolist()) if shade else set()
+
+    def update_shadows(r):
+        t = time.time()
+        with_l = []
+        params["lashes.control_points"] = mi.Float(np.ravel(_with_sentinel(lashes.control_points(r), info))
+                                                   .astype(np.float32))
+        params.update()
+        for k, fv in enumerate(fit_views):
+            with_l.append(fv.irradiance_behind(spp=s.shadow_spp, seed=k, pixels=shadow_px[k]))
+        params["lashes.control_points"] = mi.Float(np.ravel(_with_sentinel(lashes.control_points(
+            np.full_like(r, 1e-4)), info)).astype(np.float32))
+        params.update()
+        for k, fv in enumerate(fit_views):
+            without = fv.irradiance_behind(spp=s.shadow_spp, seed=k, pixels=shadow_px[k])
+            fv.set_background(lash_shadow_background(shadow_px[k], inpainted[k], holes[k], with_l[k], without,
+                                                     stride=SHADOW_STRIDE))
+        return time.time() - t
+
+    shadow_seconds = 0.0
+
     log_r = np.log(radius)
     log_c = np.log(colour)
     adam = Adam([log_r.shape, log_c.shape], s.lr)
@@ -214,6 +253,8 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
     for it in range(s.iterations):
         t_it = time.time()
         r, col = np.exp(log_r), np.exp(log_c)
+        if it in shadow_at:
+            shadow_seconds += update_shadows(r)
         g_r, g_c = np.zeros_like(r), np.zeros_like(col)
         loss = 0.0
         order = range(len(views)) if not s.views_per_iteration else \
@@ -268,7 +309,8 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
         set_state(r, col, k)
         fv.render(spp=s.spp, seed=8001 + k)
     per_iteration = min(s.views_per_iteration or len(views), len(views))
-    forward_seconds = (time.time() - t_fwd) * per_iteration / len(views)  # the views one iteration renders
+    # a forward render of what one iteration renders: its views, its share of their pixels
+    forward_seconds = (time.time() - t_fwd) * per_iteration / len(views) * s.pixel_fraction
     for k, fv in enumerate(fit_views):
         set_state(r, col, k)
         a = fv.render(spp=s.spp, seed=9001 + k)
@@ -290,10 +332,34 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
               "lashes_seen": int(seen.any(axis=0).sum()), "setup_seconds": setup,
               "seconds": time.time() - t0, "loss": float(np.average(final, weights=weights)),
               "noise_floor": float(np.average(floor, weights=weights)), "views": view_info,
-              "forward_seconds": forward_seconds,
+              "forward_seconds": forward_seconds, "shadows": bool(shade), "shadow_seconds": shadow_seconds,
               "history": history}
     report["loss_over_floor"] = report["loss"] / max(report["noise_floor"], 1e-12)
     return AppearanceResult(r, albedo, melanin, view_albedo, seen, report)
+
+
+def lash_shadow_background(pixels, inpainted, hole, with_lashes, without_lashes, *, stride=1):
+    """The inpainted background darkened by the lashes' shadows.
+
+    Inpainting fills the hole from its rim, so the fill carries the rim's shadow level but
+    none of the shadow the lashes cast inside the hole. With S the shadow ratio on the eye
+    behind the lashes (the ratio of the direct irradiance there with and without lashes,
+    ``with_lashes / without_lashes`` at ``pixels`` (Q, 2), 1 elsewhere; computed on every
+    ``stride``-th pixel, since shadows are soft), the background is inpainted * S / inpaint(S):
+    unchanged outside the hole, and inside it the shadow relative to the rim's."""
+    import cv2
+
+    from lashgen.fit.inpaint import inpaint
+
+    h, w = inpainted.shape[:2]
+    ratio = np.where(without_lashes > 1e-6, with_lashes / np.maximum(without_lashes, 1e-6), 1.0)
+    coarse = np.ones(((h + stride - 1) // stride, (w + stride - 1) // stride), np.float32)
+    coarse[pixels[:, 1] // stride, pixels[:, 0] // stride] = np.clip(ratio, 0.0, 1.0)
+    coarse = cv2.blur(coarse, (3, 3))  # Monte Carlo noise of the ratio
+    shadow = cv2.resize(coarse, (coarse.shape[1] * stride, coarse.shape[0] * stride),
+                        interpolation=cv2.INTER_LINEAR)[:h, :w, None]
+    fill = inpaint(np.clip(shadow, 0.0, 1.0), hole)
+    return inpainted * np.where(hole[..., None] > 0, shadow / np.maximum(fill, 1e-3), 1.0)
 
 
 def _with_sentinel(ctrl, info):

@@ -30,5 +30,5 @@ def inpaint(image, mask, *, radius=6):
     scale = max(float(image.max()), 1e-6)
     img16 = np.round(np.clip(image / scale, 0, 1) * 65535).astype(np.uint16)
     out = np.stack([cv2.inpaint(np.ascontiguousarray(img16[..., c]), mask, radius, cv2.INPAINT_TELEA)
-                    for c in range(3)], axis=-1)
+                    for c in range(image.shape[-1])], axis=-1)
     return out.astype(np.float32) / 65535.0 * scale

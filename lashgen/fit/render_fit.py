@@ -215,6 +215,50 @@ class SparseView:
                 dr.backward(obj, flags=dr.ADFlag.Default | dr.ADFlag.AllowNoGrad)
         return out
 
+    def set_background(self, background):
+        """Replace the view's background image (h, w, 3)."""
+        self.background_full = np.asarray(background, dtype=np.float32)
+        self._bg = [self.mi.Float(np.ascontiguousarray(self.background_full[..., c].ravel())) for c in range(3)]
+
+    def irradiance_behind(self, *, spp, seed, pixels=None, chunk=1 << 21):
+        """(Q,) direct irradiance at the surface each pixel sees through the lashes: camera
+        rays step past lash hits, then one light sample with its shadow ray (lashes cast
+        shadows). With the same seed and the lashes shrunk to nothing it gives the unshadowed
+        value, so the ratio of the two is the lashes' shadow on the background.
+        pixels: (Q, 2) x, y (default the view's own)."""
+        mi, dr = self.mi, self.dr
+        w, h = self.camera.width, self.camera.height
+        pixels = self.pixels if pixels is None else np.asarray(pixels, dtype=np.int64)
+        out = np.zeros(len(pixels))
+        per = max(1, chunk // spp)
+        for c0 in range(0, len(pixels), per):
+            px = pixels[c0:c0 + per]
+            n = len(px) * spp
+            sampler = mi.load_dict({"type": "independent"})
+            sampler.seed(int(seed) * 7919 + c0 // per, n)
+            pid = dr.arange(mi.UInt32, n) // spp
+            with dr.suspend_grad():
+                fx = dr.gather(mi.Float, mi.Float(px[:, 0].astype(np.float32)), pid)
+                fy = dr.gather(mi.Float, mi.Float(px[:, 1].astype(np.float32)), pid)
+                jit = sampler.next_2d()
+                ray, _ = self.sensor.sample_ray(0.0, sampler.next_1d(), mi.Point2f((fx + jit.x) / w, (fy + jit.y) / h),
+                                                sampler.next_2d())
+                ray = mi.Ray3f(ray)
+                on_lash = mi.Bool(True)
+                for _ in range(8):
+                    pi = self.scene.ray_intersect_preliminary(ray, on_lash)
+                    on_lash &= dr.isfinite(pi.t) & (dr.reinterpret_array(mi.UInt32, pi.shape) == self._lash_id)
+                    ray.o = dr.select(on_lash, ray.o + ray.d * (pi.t + 1e-3), ray.o)
+                si = self.scene.ray_intersect(ray)
+                ok = si.is_valid()
+                ds, em_w = self.scene.sample_emitter_direction(si, sampler.next_2d(), True, ok)
+                cos = dr.abs(dr.dot(si.n, ds.d))
+                e = dr.select(ok, (em_w.x + em_w.y + em_w.z) * cos, 0.0)
+                mean = dr.block_reduce(dr.ReduceOp.Add, e, spp) / spp
+                dr.eval(mean)
+            out[c0:c0 + len(px)] = np.asarray(mean)
+        return out
+
     # -- radius gradient by thin-lens edge sampling ------------------------------------------
     def radius_gradient(self, lashes, radius, adjoint_image, *, samples_per_segment=300, seed=0, chunk=300000):
         """d(sum(adjoint_image * image)) / d(radius profiles), (n, 6).

@@ -101,3 +101,23 @@ def test_opencv_extrinsics_alone_are_enough(capture, tmp_path):
     pts = np.random.default_rng(0).normal(0, 5, (30, 3)) + [0, 2, 11]
     for va, vb in zip(a, b):
         assert np.allclose(va.camera.project(pts)[0], vb.camera.project(pts)[0], atol=1e-6)
+
+
+def test_lash_shadows_darken_the_inpainted_hole_only():
+    """inpainted * S / inpaint(S): outside the hole untouched; inside, a shadow the rim does
+    not have darkens the fill by the shadow ratio."""
+    from lashgen.fit.appearance import lash_shadow_background
+
+    h, w = 60, 80
+    inpainted = np.full((h, w, 3), 0.6, np.float32)
+    hole = np.zeros((h, w), np.uint8)
+    hole[20:40, 20:60] = 255
+    yy, xx = np.mgrid[0:h:2, 0:w:2]
+    pixels = np.stack([xx.ravel(), yy.ravel()], 1)
+    in_shadow = (yy.ravel() >= 26) & (yy.ravel() < 34) & (xx.ravel() >= 30) & (xx.ravel() < 50)
+    without = np.ones(len(pixels))
+    with_lashes = np.where(in_shadow, 0.5, 1.0)
+    bg = lash_shadow_background(pixels, inpainted, hole, with_lashes, without, stride=2)
+    assert np.array_equal(bg[hole == 0], inpainted[hole == 0])
+    assert abs(bg[29:31, 38:42].mean() / 0.6 - 0.5) < 0.08  # the shadow's core
+    assert bg[hole > 0].max() <= 0.6 + 1e-6  # shadows never brighten
