@@ -60,6 +60,8 @@ def main():
     ap.add_argument("--dump", help="save fitted and true profiles to this .npz")
     ap.add_argument("--no-shadows", action="store_true", help="inpainted backgrounds without lash shadows")
     ap.add_argument("--shadow-updates", type=int, default=3)
+    ap.add_argument("--at-truth", action="store_true",
+                    help="also score the true radii and colours with the same backgrounds (the best residual)")
     ap.add_argument("--shadow-spp", type=int, default=8)
     ap.add_argument("--backgrounds", action="store_true", help="with --make: also render true backgrounds")
     args = ap.parse_args()
@@ -95,6 +97,18 @@ def main():
     out["forward_seconds"] = rep.get("forward_seconds")
     if out["forward_seconds"]:
         out["iteration_over_forward"] = out["seconds_per_iteration"] / out["forward_seconds"]
+    if args.at_truth:
+        lashes = truth["lashes"]
+        r_true = np.array([l["params"]["thickness"] for l in lashes])
+        if args.model == "diffuse":
+            c_true = np.array([l["params"]["albedo"] for l in lashes])
+        else:
+            c_true = np.stack([np.array([l["params"]["eumelanin"] for l in lashes]),
+                               np.array([l["params"]["pheomelanin"] for l in lashes])], -1)
+        s.iterations = 0
+        at = fit_appearance(args.capture, settings=s, initial=(r_true, c_true), quiet=True).report
+        out.update(loss_at_truth=at["loss"], noise_floor_at_truth=at["noise_floor"],
+                   loss_at_truth_over_floor=at["loss_over_floor"], loss_over_loss_at_truth=rep["loss"] / at["loss"])
     print(json.dumps(out, indent=1))
     if args.dump:
         lashes = truth["lashes"]

@@ -27,19 +27,23 @@ from lashgen.model.profiles import N_CONTROL
 
 MODELS = ("diffuse", "hair")
 POINTS = 16  # centre-line points per lash in the fit (15 curve segments)
+EVAL_PIXELS = 200_000  # pixels per view for the final residual and noise floor
 SHADOW_STRIDE = 2  # lash shadows are soft: their ratio is rendered on every 2nd pixel
 
 
 @dataclass
 class AppearanceSettings:
-    """Options of the fit. lr is Adam's step on log-parameters (0.1 = 10 % per step at
-    first), decayed geometrically to lr * lr_decay by the last iteration; pixel_fraction
+    """Options of the fit. lr and colour_lr are Adam's steps on log radius and log colour
+    (0.1 = 10 % per step at first), decayed geometrically by lr_decay by the last iteration; pixel_fraction
     renders a random share of each view's lash pixels per iteration (unbiased, cheaper)."""
 
     model: str = "diffuse"
     iterations: int = 50
     spp: int = 16
     lr: float = 0.1
+    # colours move further than radii: from the paper's 0.1 to a black lash's ~0.002 is 4 log
+    # units, so a step of 0.1 decaying 10x (1.5 log units in 40 iterations) cannot get there
+    colour_lr: float = 0.3
     lr_decay: float = 0.1
     pixel_fraction: float = 1.0
     views: list | None = None
@@ -117,17 +121,17 @@ def _resize_view(view, resolution):
 
 
 class Adam:
-    def __init__(self, shapes, lr):
+    def __init__(self, shapes):
         self.m = [np.zeros(s) for s in shapes]
         self.v = [np.zeros(s) for s in shapes]
         self.t = 0
-        self.lr = lr
 
-    def step(self, params, grads, lr):
+    def step(self, params, grads, lrs):
+        """One step; ``lrs`` holds one learning rate per parameter array."""
         self.t += 1
         b1, b2 = 0.9, 0.99
         out = []
-        for k, (p, g) in enumerate(zip(params, grads)):
+        for k, (p, g, lr) in enumerate(zip(params, grads, lrs)):
             self.m[k] = b1 * self.m[k] + (1 - b1) * g
             self.v[k] = b2 * self.v[k] + (1 - b2) * g * g
             mh = self.m[k] / (1 - b1 ** self.t)
@@ -144,8 +148,13 @@ def _progress(it, total, loss, t_iter, quiet):
           f"ETA {time.strftime('%H:%M:%S', time.gmtime(eta))}", end="", file=sys.stderr, flush=True)
 
 
-def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False):
-    """Fit per-lash radius and colour profiles to a capture. Returns AppearanceResult."""
+def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False, initial=None):
+    """Fit per-lash radius and colour profiles to a capture. Returns AppearanceResult.
+
+    initial: optional (radius (n, 6), colour) starting state instead of the paper's
+    constants, colour (n, 6, 3) albedo or (n, 6, 2) melanin; with 0 iterations the report
+    then scores that state (e.g. the truth of a synthetic capture: the best residual a fit
+    can reach with these backgrounds)."""
     from lashgen.fit.inpaint import inpaint, lash_mask
     from lashgen.fit.render_fit import (FitLashes, SparseView, melanin_rows_to_sigma, sigma_grad_to_melanin,
                                         texture_tensor)
@@ -176,6 +185,10 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
         colour = np.full((len(views), n, N_CONTROL, 3), float(s.init_albedo))
     else:
         colour = np.broadcast_to(np.asarray(s.init_melanin, float), (n, N_CONTROL, 2)).copy()
+    if initial is not None:
+        radius = np.array(initial[0], float).reshape(n, N_CONTROL)
+        c0 = np.asarray(initial[1], float)
+        colour = np.broadcast_to(c0, colour.shape).copy()
     scene, info, tex_key = _build_fit_scene(mi, cap_dir, cap, views, lashes, radius, colour, s)
     params = mi.traverse(scene)
     exposure = float(cap.get("exposure_scale", 1.0))
@@ -247,7 +260,7 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
 
     log_r = np.log(radius)
     log_c = np.log(colour)
-    adam = Adam([log_r.shape, log_c.shape], s.lr)
+    adam = Adam([log_r.shape, log_c.shape])
     history = []
     rng = np.random.default_rng([s.seed, 5])
     for it in range(s.iterations):
@@ -272,10 +285,7 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
                 adj_img[fv.pixels[idx, 1], fv.pixels[idx, 0]] = g  # last call (odd half) is kept
                 return g
 
-            subset = None
-            if s.pixel_fraction < 1.0:
-                subset = np.sort(rng.choice(len(fv.pixels), max(1, int(s.pixel_fraction * len(fv.pixels))),
-                                            replace=False))
+            subset = _share(rng, len(fv.pixels), s.pixel_fraction)
             img = fv.render(spp=s.spp, seed=it * 131 + k, adjoint=adjoint, refresh=refresh, subset=subset)
             photo = fv.photo if subset is None else fv.photo[subset]
             loss += np.abs(img - photo).sum() / (3 * total_px) * scale / s.pixel_fraction
@@ -290,8 +300,8 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
             adj_img = np.sign(adj_img) * (scale / (3 * total_px * s.pixel_fraction))
             g_r += fv.radius_gradient(lashes, r, adj_img, samples_per_segment=s.edge_samples,
                                       seed=it * 131 + k + 7)
-        lr = s.lr * s.lr_decay ** (it / max(1, s.iterations - 1))
-        log_r, log_c = adam.step([log_r, log_c], [g_r * r, g_c * col], lr)
+        decay = s.lr_decay ** (it / max(1, s.iterations - 1))
+        log_r, log_c = adam.step([log_r, log_c], [g_r * r, g_c * col], [s.lr * decay, s.colour_lr * decay])
         log_r = np.clip(log_r, np.log(s.radius_bounds[0]), np.log(s.radius_bounds[1]))
         hi = np.log(0.95) if s.model == "diffuse" else np.log(20.0)
         log_c = np.clip(log_c, np.log(1e-3), hi)
@@ -301,29 +311,32 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
     if not quiet and s.iterations:
         print(file=sys.stderr)
     r, col = np.exp(log_r), np.exp(log_c)
-    # final residual per view and the Monte Carlo noise floor (two seeds of the final state);
-    # the first pass also times one plain forward render of the fitted pixels
-    final, floor = [], []
-    t_fwd = time.time()
-    for k, fv in enumerate(fit_views):
-        set_state(r, col, k)
-        fv.render(spp=s.spp, seed=8001 + k)
+    if shade and not s.iterations:
+        shadow_seconds += update_shadows(r)
+    # one plain forward render of what an iteration renders (its views, its share of their
+    # pixels), for the iteration-cost ratio
     per_iteration = min(s.views_per_iteration or len(views), len(views))
-    # a forward render of what one iteration renders: its views, its share of their pixels
-    forward_seconds = (time.time() - t_fwd) * per_iteration / len(views) * s.pixel_fraction
+    t_fwd = time.time()
+    for k, fv in enumerate(fit_views[:per_iteration]):
+        set_state(r, col, k)
+        fv.render(spp=s.spp, seed=8001 + k, subset=_share(rng, len(fv.pixels), s.pixel_fraction))
+    forward_seconds = time.time() - t_fwd
+    # final residual per view and the Monte Carlo noise floor (two seeds of the final state),
+    # on at most EVAL_PIXELS random pixels of each view
+    final, floor = [], []
     for k, fv in enumerate(fit_views):
         set_state(r, col, k)
-        a = fv.render(spp=s.spp, seed=9001 + k)
-        b = fv.render(spp=s.spp, seed=9501 + k)
-        final.append(float(np.abs(a - fv.photo).mean()))
+        sub = _share(rng, len(fv.pixels), min(1.0, EVAL_PIXELS / len(fv.pixels)))
+        a = fv.render(spp=s.spp, seed=9001 + k, subset=sub)
+        b = fv.render(spp=s.spp, seed=9501 + k, subset=sub)
+        photo = fv.photo if sub is None else fv.photo[sub]
+        final.append(float(np.abs(a - photo).mean()))
         floor.append(float(np.abs(a - b).mean() / np.sqrt(2)))
         view_info[k].update(loss=final[-1], noise_floor=floor[-1])
     albedo = melanin = view_albedo = None
     if s.model == "diffuse":
         view_albedo = col
-        masked = np.where(seen[:, :, None, None], col, np.inf)
-        albedo = masked.min(axis=0)  # the darkest view: highlights are not albedo
-        albedo = np.where(np.isfinite(albedo), albedo, s.init_albedo)
+        albedo = darkest_views_albedo(col, seen, s.init_albedo)
     else:
         melanin = col
     weights = np.array([len(fv.pixels) for fv in fit_views], float)
@@ -336,6 +349,30 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
               "history": history}
     report["loss_over_floor"] = report["loss"] / max(report["noise_floor"], 1e-12)
     return AppearanceResult(r, albedo, melanin, view_albedo, seen, report)
+
+
+def darkest_views_albedo(view_albedo, seen, default=0.1):
+    """Each lash's albedo from its per-view fits (V, n, 6, 3): the mean profile of the
+    darkest quarter (at least one) of the views that see it, ranked by the lash's mean
+    fitted albedo in each view. What a highlight adds is never albedo, so bright views are
+    dropped (the paper keeps the darkest view); averaging the darkest few instead of taking
+    a per-control-point minimum keeps Monte Carlo noise from biasing the result dark."""
+    v, n = view_albedo.shape[:2]
+    brightness = np.where(seen, view_albedo.mean(axis=(2, 3)), np.inf)  # (V, n)
+    order = np.argsort(brightness, axis=0)
+    out = np.full(view_albedo.shape[1:], float(default))
+    for i in range(n):
+        k = max(1, int(seen[:, i].sum()) // 4)
+        if seen[:, i].any():
+            out[i] = view_albedo[order[:k, i], i].mean(axis=0)
+    return out
+
+
+def _share(rng, n, fraction):
+    """Sorted random indices of a share of n pixels (None: all of them)."""
+    if fraction >= 1.0:
+        return None
+    return np.sort(rng.choice(n, max(1, int(fraction * n)), replace=False))
 
 
 def lash_shadow_background(pixels, inpainted, hole, with_lashes, without_lashes, *, stride=1):
