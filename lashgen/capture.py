@@ -41,6 +41,17 @@ def capture_individual(seed, *, params=None, eye=None):
     return person, region, lashes
 
 
+def capture_look(seed, lash_model="hair"):
+    """The capture's skin tone, iris colour and texture variant, drawn from the seed."""
+    from lashgen.render.scene import Look
+    from lashgen.render.textures import skin_tone
+
+    rng = np.random.default_rng([int(seed), 14])
+    return Look(skin_tone=tuple(float(x) for x in skin_tone(rng.uniform(0, 0.8))),
+                iris_colour=str(rng.choice(["brown", "dark-brown", "hazel", "green", "blue", "grey"])),
+                texture_variant=int(rng.integers(6)), lash_model=lash_model)
+
+
 def write_backgrounds(mi, region, lashes, cams, rig, look, *, spp, seed, scale, out):
     """truth/background_<cam>.exr: each view behind its lashes, their shadows kept."""
     from lashgen.render.behind import render_behind_lashes
@@ -61,8 +72,7 @@ def run_capture(out_dir, *, seed=0, resolution=None, spp=64, lash_model="hair", 
     from lashgen.render.backend import mitsuba
     from lashgen.render.image import auto_exposure, to_png8, write_exr, write_png
     from lashgen.render.rigs import load_rig
-    from lashgen.render.scene import Look, build_scene
-    from lashgen.render.textures import skin_tone
+    from lashgen.render.scene import build_scene
 
     out = Path(out_dir)
     (out / "views").mkdir(parents=True, exist_ok=True)
@@ -72,10 +82,7 @@ def run_capture(out_dir, *, seed=0, resolution=None, spp=64, lash_model="hair", 
     cams = r.cameras_at(w, h, names=views)
     if not cams:
         raise LashgenError(f"rig {r.name}: no cameras to render")
-    rng = np.random.default_rng([int(seed), 14])
-    look = Look(skin_tone=tuple(float(x) for x in skin_tone(rng.uniform(0, 0.8))),
-                iris_colour=str(rng.choice(["brown", "dark-brown", "hazel", "green", "blue", "grey"])),
-                texture_variant=int(rng.integers(6)), lash_model=lash_model)
+    look = capture_look(seed, lash_model)
     mi = mitsuba()
     scene, info = build_scene(mi, region, lashes, cams, r.lights, look, spp=spp, target=r.target,
                               workdir=str(out / ".work"))
