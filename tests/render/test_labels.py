@@ -3,6 +3,7 @@ keypoints on lash pixels, depth vs geometry."""
 
 import numpy as np
 import pytest
+from scipy.ndimage import binary_dilation
 
 from lashgen.render.labels import label_pass, point_visibility
 from lashgen.render.scene import LASH_SAMPLES, Look, build_scene
@@ -46,7 +47,11 @@ def test_matte_agrees_with_the_rgb_render(mi, eye, lashes, studio, tmp_path):
     scale = np.percentile(b, 99)
     brighter = (a - b) / scale > 0.08
     assert brighter.sum() > 200
-    assert (alpha[brighter] > 0).mean() > 0.97  # visible lashes are in the matte
+    # visible lashes are in the matte: a brighter pixel has matte coverage in it or next to it
+    # (white lashes also light the skin right beside them)
+    near_matte = binary_dilation(alpha > 0)
+    assert near_matte[brighter].mean() > 0.98
+    assert (alpha[brighter] > 0).mean() > 0.93
     solid = (alpha > 0.5) & (b < 0.5 * scale)  # solid lash over a darker background (not sclera)
     assert solid.sum() > 50
     assert (np.abs(a - b)[solid] / scale > 0.03).mean() > 0.95  # and matte lashes are visible
