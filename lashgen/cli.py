@@ -270,7 +270,7 @@ def build_parser():
     sp.add_argument("--strands", help="lash geometry (default: CAPTURE/strands.json)")
     sp.add_argument("--report", help="per-view report (default: <out stem>.report.json)")
     sp.add_argument("--model", choices=["diffuse", "hair"], default="diffuse",
-                    help="diffuse: albedo per view, darkest kept; hair: melanin of Mitsuba's hair BSDF")
+                    help="diffuse: albedo per view, darkest views kept; hair: melanin of Mitsuba's hair BSDF")
     sp.add_argument("--views", nargs="*", help="view names to use (default: all)")
     sp.add_argument("--views-per-iteration", type=int, default=0, help="views sampled per iteration (0: all)")
     sp.add_argument("--iterations", type=int, default=50)

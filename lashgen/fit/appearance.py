@@ -9,7 +9,8 @@ with Adam on their logarithms, from radius 0.02 mm and albedo 0.1 (the paper's s
 
 Colour models:
 - ``diffuse``: an albedo per view, as the paper, so that highlights one view sees do not
-  leak into the others; the final albedo is the darkest over the views that see the lash.
+  leak into the others; the final albedo is the mean of the darkest quarter of the views
+  that see the lash (``darkest_views_albedo``).
 - ``hair``: eumelanin and pheomelanin of Mitsuba's ``hair`` BSDF, shared by all views
   (its specular lobes are physical), needing the capture's lights.
 See ``lashgen.fit.render_fit`` for the renderer and its gradients.
@@ -204,8 +205,6 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
                 raise LashgenError(f"{bg_path}: missing (capture with --backgrounds to fit on true backgrounds)")
             bg = read_exr(bg_path)["RGB"]
             if s.resolution:
-                import cv2
-
                 bg = cv2.resize(bg, (v.camera.width, v.camera.height), interpolation=cv2.INTER_AREA)
         else:
             hole = lash_mask(v.camera, points, radius_mm=0.05, extra_px=1.5)
@@ -224,9 +223,12 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
     total_px = sum(len(fv.pixels) for fv in fit_views)
     setup = time.time() - t0
 
-    def set_state(r, col, view=None):
+    def set_radius(r):
         params["lashes.control_points"] = mi.Float(np.ravel(_with_sentinel(lashes.control_points(r), info))
                                                    .astype(np.float32))
+
+    def set_state(r, col, view=None):
+        set_radius(r)
         params[tex_key] = texture_tensor(mi, _rows(lashes, col, s.model, view, info))
         params.update()
 
@@ -241,14 +243,11 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
 
     def update_shadows(r):
         t = time.time()
-        with_l = []
-        params["lashes.control_points"] = mi.Float(np.ravel(_with_sentinel(lashes.control_points(r), info))
-                                                   .astype(np.float32))
+        set_radius(r)
         params.update()
-        for k, fv in enumerate(fit_views):
-            with_l.append(fv.irradiance_behind(spp=s.shadow_spp, seed=k, pixels=shadow_px[k]))
-        params["lashes.control_points"] = mi.Float(np.ravel(_with_sentinel(lashes.control_points(
-            np.full_like(r, 1e-4)), info)).astype(np.float32))
+        with_l = [fv.irradiance_behind(spp=s.shadow_spp, seed=k, pixels=shadow_px[k])
+                  for k, fv in enumerate(fit_views)]
+        set_radius(np.full_like(r, 1e-4))  # lashes shrunk to nothing: the unshadowed eye
         params.update()
         for k, fv in enumerate(fit_views):
             without = fv.irradiance_behind(spp=s.shadow_spp, seed=k, pixels=shadow_px[k])
@@ -357,7 +356,7 @@ def darkest_views_albedo(view_albedo, seen, default=0.1):
     fitted albedo in each view. What a highlight adds is never albedo, so bright views are
     dropped (the paper keeps the darkest view); averaging the darkest few instead of taking
     a per-control-point minimum keeps Monte Carlo noise from biasing the result dark."""
-    v, n = view_albedo.shape[:2]
+    n = view_albedo.shape[1]
     brightness = np.where(seen, view_albedo.mean(axis=(2, 3)), np.inf)  # (V, n)
     order = np.argsort(brightness, axis=0)
     out = np.full(view_albedo.shape[1:], float(default))

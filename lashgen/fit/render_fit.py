@@ -26,6 +26,7 @@ Only the pixels near the lashes are rendered (``SparseView``).
 
 import numpy as np
 
+from lashgen.render.behind import step_past_lashes
 from lashgen.render.curves import _interpolation_matrix
 from lashgen.model.profiles import N_CONTROL, segment_weights
 from lashgen.model.prior import EUMELANIN_SIGMA_A, PHEOMELANIN_SIGMA_A
@@ -158,6 +159,23 @@ class SparseView:
         bg = mi.Color3f(*[dr.gather(mi.Float, self._bg[c], pixel) for c in range(3)])
         return dr.select(is_lash, lash, bg)
 
+    def _camera_rays(self, px, spp, seed):
+        """(sampler, pixel index of each sample, thin-lens camera rays): spp rays per pixel
+        of px (m, 2), each jittered uniformly inside its pixel (box filter)."""
+        mi, dr = self.mi, self.dr
+        w, h = self.camera.width, self.camera.height
+        n = len(px) * spp
+        sampler = mi.load_dict({"type": "independent"})
+        sampler.seed(int(seed), n)
+        pid = dr.arange(mi.UInt32, n) // spp
+        fx = dr.gather(mi.Float, mi.Float(px[:, 0].astype(np.float32)), pid)
+        fy = dr.gather(mi.Float, mi.Float(px[:, 1].astype(np.float32)), pid)
+        jit = sampler.next_2d()
+        pos = mi.Point2f((fx + jit.x) / w, (fy + jit.y) / h)
+        with dr.suspend_grad():
+            ray, _ = self.sensor.sample_ray(0.0, sampler.next_1d(), pos, sampler.next_2d())
+        return sampler, pid, ray
+
     # -- forward render of the view's pixels (and colour gradients) -------------------------
     def render(self, *, spp, seed, adjoint=None, refresh=None, decorrelate=True, subset=None, 
                chunk=60000):
@@ -178,16 +196,8 @@ class SparseView:
             px = self.pixels[which[sl]]
             m = len(px)
             n = m * spp
-            sampler = mi.load_dict({"type": "independent"})
-            sampler.seed(int(seed) * 7919 + c0 // chunk, n)
-            pid = dr.arange(mi.UInt32, n) // spp
-            fx = dr.gather(mi.Float, mi.Float(px[:, 0].astype(np.float32)), pid)
-            fy = dr.gather(mi.Float, mi.Float(px[:, 1].astype(np.float32)), pid)
+            sampler, pid, ray = self._camera_rays(px, spp, int(seed) * 7919 + c0 // chunk)
             flat = dr.gather(mi.UInt32, mi.UInt32((px[:, 1] * w + px[:, 0]).astype(np.uint32)), pid)
-            jit = sampler.next_2d()
-            pos = mi.Point2f((fx + jit.x) / w, (fy + jit.y) / h)
-            with dr.suspend_grad():
-                ray, _ = self.sensor.sample_ray(0.0, sampler.next_1d(), pos, sampler.next_2d())
             if refresh is not None and adjoint is not None:
                 refresh()  # re-attach grad-enabled textures for this chunk's kernels
             value = self._composite(ray, flat, sampler)
@@ -227,28 +237,14 @@ class SparseView:
         value, so the ratio of the two is the lashes' shadow on the background.
         pixels: (Q, 2) x, y (default the view's own)."""
         mi, dr = self.mi, self.dr
-        w, h = self.camera.width, self.camera.height
         pixels = self.pixels if pixels is None else np.asarray(pixels, dtype=np.int64)
         out = np.zeros(len(pixels))
         per = max(1, chunk // spp)
         for c0 in range(0, len(pixels), per):
             px = pixels[c0:c0 + per]
-            n = len(px) * spp
-            sampler = mi.load_dict({"type": "independent"})
-            sampler.seed(int(seed) * 7919 + c0 // per, n)
-            pid = dr.arange(mi.UInt32, n) // spp
+            sampler, _, ray = self._camera_rays(px, spp, int(seed) * 7919 + c0 // per)
             with dr.suspend_grad():
-                fx = dr.gather(mi.Float, mi.Float(px[:, 0].astype(np.float32)), pid)
-                fy = dr.gather(mi.Float, mi.Float(px[:, 1].astype(np.float32)), pid)
-                jit = sampler.next_2d()
-                ray, _ = self.sensor.sample_ray(0.0, sampler.next_1d(), mi.Point2f((fx + jit.x) / w, (fy + jit.y) / h),
-                                                sampler.next_2d())
-                ray = mi.Ray3f(ray)
-                on_lash = mi.Bool(True)
-                for _ in range(8):
-                    pi = self.scene.ray_intersect_preliminary(ray, on_lash)
-                    on_lash &= dr.isfinite(pi.t) & (dr.reinterpret_array(mi.UInt32, pi.shape) == self._lash_id)
-                    ray.o = dr.select(on_lash, ray.o + ray.d * (pi.t + 1e-3), ray.o)
+                ray = step_past_lashes(mi, self.scene, ray, self._lash_id)
                 si = self.scene.ray_intersect(ray)
                 ok = si.is_valid()
                 ds, em_w = self.scene.sample_emitter_direction(si, sampler.next_2d(), True, ok)

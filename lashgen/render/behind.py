@@ -8,10 +8,22 @@ import numpy as np
 _REGISTERED = set()
 
 
-def _behind_integrator(mi, lash_id, max_depth, max_skips):
-    """A Python sampling integrator: skip lash hits of the camera ray, then Mitsuba's path."""
+def step_past_lashes(mi, scene, ray, lash_id, max_skips=8, active=True):
+    """A copy of ``ray`` whose origin is moved past up to ``max_skips`` lash hits (the lash
+    shape's id as from ``labels._shape_id``): it then starts at the first other surface."""
     import drjit as dr
 
+    ray = mi.Ray3f(ray)
+    on_lash = mi.Bool(active)
+    for _ in range(max_skips):  # only rays still on a lash trace again
+        pi = scene.ray_intersect_preliminary(ray, on_lash)
+        on_lash &= dr.isfinite(pi.t) & (dr.reinterpret_array(mi.UInt32, pi.shape) == lash_id)
+        ray.o = dr.select(on_lash, ray.o + ray.d * (pi.t + 1e-3), ray.o)
+    return ray
+
+
+def _behind_integrator(mi, lash_id, max_depth, max_skips):
+    """A Python sampling integrator: skip lash hits of the camera ray, then Mitsuba's path."""
     class BehindLashes(mi.SamplingIntegrator):
         def __init__(self, props):
             super().__init__(props)
@@ -20,13 +32,7 @@ def _behind_integrator(mi, lash_id, max_depth, max_skips):
             self.inner = mi.load_dict({"type": "path", "max_depth": int(props["max_depth"])})
 
         def sample(self, scene, sampler, ray, medium=None, active=True):
-            ray = mi.Ray3f(ray)
-            on_lash = mi.Bool(active)
-            lash_id = self.lash_id
-            for _ in range(self.max_skips):  # step past lashes in the way (only rays still on one)
-                pi = scene.ray_intersect_preliminary(ray, on_lash)
-                on_lash &= dr.isfinite(pi.t) & (dr.reinterpret_array(mi.UInt32, pi.shape) == lash_id)
-                ray.o = dr.select(on_lash, ray.o + ray.d * (pi.t + 1e-3), ray.o)
+            ray = step_past_lashes(mi, scene, ray, self.lash_id, self.max_skips, active)
             return self.inner.sample(scene, sampler, mi.RayDifferential3f(ray), medium, active)
 
     # one registered name per variant: the plugin class is bound to the variant's types
