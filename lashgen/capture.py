@@ -10,6 +10,8 @@ Output folder:
                    point and every lash's model parameters, plus the lash model used
   eye.obj          the eye region (all meshes); eye_skin.obj + eye_skin.lashgen.json the
                    skin as a registered mesh (loadable with --eye)
+  views/<cam>.repeat.exr       with --repeats: a second shot of the view (another render
+                   seed), from which fit-appearance measures the photos' noise floor
   truth/background_<cam>.exr   with --backgrounds: each view behind its lashes (camera
                    rays pass through them, their shadows are kept), to evaluate fits
 """
@@ -65,8 +67,29 @@ def write_backgrounds(mi, region, lashes, cams, rig, look, *, spp, seed, scale, 
         write_exr(out / f"background_{cam.name}.exr", {"RGB": linear * scale})
 
 
+REPEAT_SEED = 7919  # render-seed offset of the second shots
+
+
+def write_repeats(mi, scene, view_rows, *, spp, seed, scale, out, quiet=True):
+    """views/<cam>.repeat.exr: every view rendered again with another seed (same scene,
+    exposure and spp), recorded in its view row as ``image_repeat``."""
+    from lashgen.render.image import write_exr
+
+    t0 = time.time()
+    for i, row in enumerate(view_rows):
+        linear = np.asarray(mi.render(scene, sensor=i, spp=spp, seed=int(seed) * 100 + REPEAT_SEED + i),
+                            dtype=np.float32)
+        write_exr(out / "views" / f"{row['name']}.repeat.exr", {"RGB": linear * scale})
+        row["image_repeat"] = f"views/{row['name']}.repeat.exr"
+        if not quiet:
+            print(f"\rcapture: second shot {i + 1}/{len(view_rows)} ({time.time() - t0:.0f} s)", end="",
+                  file=sys.stderr)
+    if not quiet:
+        print(file=sys.stderr)
+
+
 def run_capture(out_dir, *, seed=0, resolution=None, spp=64, lash_model="hair", rig="capture12", eye=None,
-                params=None, views=None, backgrounds=False, quiet=False):
+                params=None, views=None, backgrounds=False, repeats=False, quiet=False):
     from lashgen.eye.loading import export_registered, write_eye_mesh
     from lashgen.model import Strands, write_strands
     from lashgen.render.backend import mitsuba
@@ -102,6 +125,8 @@ def run_capture(out_dir, *, seed=0, resolution=None, spp=64, lash_model="hair", 
             print(f"\rcapture: view {i + 1}/{len(cams)} ({time.time() - t0:.0f} s)", end="", file=sys.stderr)
     if not quiet:
         print(file=sys.stderr)
+    if repeats:
+        write_repeats(mi, scene, view_rows, spp=spp, seed=seed, scale=scale, out=out, quiet=quiet)
     if backgrounds:
         # what each photo shows behind its lashes (their shadows included)
         (out / "truth").mkdir(exist_ok=True)

@@ -160,8 +160,17 @@ def cmd_capture(args):
 
     res = _resolution(args.resolution) if args.resolution else None
     run_capture(args.out, seed=args.seed, resolution=res, spp=args.spp, lash_model=args.lash_model, rig=args.rig,
-                eye=getattr(args, "eye", None), params=args.params, views=args.views, backgrounds=args.backgrounds)
+                eye=getattr(args, "eye", None), params=args.params, views=args.views, backgrounds=args.backgrounds, repeats=args.repeats)
     return 0
+
+
+def _pheomelanin_ratio(text):
+    if text == "free":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise LashgenError(f"--pheomelanin-ratio: {text!r} is neither a number nor 'free'") from None
 
 
 def cmd_fit_appearance(args):
@@ -172,7 +181,8 @@ def cmd_fit_appearance(args):
                                   resolution=_resolution(args.resolution) if args.resolution else None,
                                   edge_samples=args.edge_samples, background=args.background, seed=args.seed,
                                   pixel_fraction=args.pixel_fraction, shadows=not args.no_shadows,
-                                  shadow_updates=args.shadow_updates)
+                                  shadow_updates=args.shadow_updates,
+                                  pheomelanin_ratio=_pheomelanin_ratio(args.pheomelanin_ratio))
     strands = args.strands or str(Path(args.capture) / "strands.json")
     result = fit_appearance(args.capture, strands_path=strands, settings=settings, quiet=args.quiet)
     report = write_result(result, strands, args.out, report_path=args.report)
@@ -262,6 +272,9 @@ def build_parser():
     sp.add_argument("--backgrounds", action="store_true",
                     help="also render what every view shows behind its lashes, their shadows kept "
                          "(truth/background_<view>.exr)")
+    sp.add_argument("--repeats", action="store_true",
+                    help="also render a second shot of every view with another seed (views/<view>.repeat.exr): "
+                         "fit-appearance then measures the photos' own noise floor")
     sp.set_defaults(func=cmd_capture)
 
     sp = sub.add_parser("fit-appearance", help="fit lash radius and colour profiles to a capture's photos")
@@ -285,6 +298,8 @@ def build_parser():
                     help="do not darken inpainted backgrounds by the lashes' shadows (rendered on the eye mesh)")
     sp.add_argument("--shadow-updates", type=int, default=3,
                     help="times the lash shadows are re-rendered from the current radii (default 3)")
+    sp.add_argument("--pheomelanin-ratio", default="0.1",
+                    help="hair model: pheomelanin held at this multiple of eumelanin (default 0.1), or 'free'")
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--quiet", action="store_true")
     sp.set_defaults(func=cmd_fit_appearance)

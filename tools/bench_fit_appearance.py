@@ -36,8 +36,12 @@ def score(result, truth):
         ph = np.array([l["params"]["pheomelanin"] for l in lashes]).mean(1)
         e1 = np.abs(result.melanin[..., 0].mean(1) / eu - 1)[seen]
         e2 = np.abs(result.melanin[..., 1].mean(1) / ph - 1)[seen]
+        tot = result.melanin.sum(-1).mean(1)
+        e3 = np.abs(tot / (eu + ph) - 1)[seen]
         out.update(eumelanin_rel_err_median=float(np.median(e1)), eumelanin_rel_err_p90=float(np.percentile(e1, 90)),
-                   pheomelanin_rel_err_median=float(np.median(e2)))
+                   pheomelanin_rel_err_median=float(np.median(e2)), melanin_total_rel_err_median=float(np.median(e3)),
+                   melanin_total_rel_err_p90=float(np.percentile(e3, 90)),
+                   eumelanin_fitted_over_true_median=float(np.median((result.melanin[..., 0].mean(1) / eu)[seen])))
     return out
 
 
@@ -64,6 +68,9 @@ def main():
                     help="also score the true radii and colours with the same backgrounds (the best residual)")
     ap.add_argument("--shadow-spp", type=int, default=8)
     ap.add_argument("--backgrounds", action="store_true", help="with --make: also render true backgrounds")
+    ap.add_argument("--pheomelanin-ratio", default="0.1", help="hair model: fixed pheomelanin / eumelanin, or free")
+    ap.add_argument("--grey-indirect", action="store_true",
+                    help="light from the eye onto the lashes path traced off a grey eye, not read off the photos")
     args = ap.parse_args()
     res = tuple(int(x) for x in args.resolution.split("x")) if args.resolution else None
     if args.make:
@@ -71,7 +78,7 @@ def main():
 
         t = time.time()
         run_capture(args.make, seed=args.seed, resolution=res, spp=args.capture_spp, lash_model=args.model,
-                    views=args.views, backgrounds=args.backgrounds)
+                    views=args.views, backgrounds=args.backgrounds, repeats=True)
         print(f"capture rendered in {time.time() - t:.0f} s")
         args.capture = args.make
         res = None
@@ -81,17 +88,21 @@ def main():
                            views_per_iteration=args.views_per_iteration, resolution=res,
                            edge_samples=args.edge_samples, background=args.background,
                            pixel_fraction=args.pixel_fraction, shadows=not args.no_shadows,
-                           shadow_updates=args.shadow_updates, shadow_spp=args.shadow_spp)
+                           shadow_updates=args.shadow_updates, shadow_spp=args.shadow_spp,
+                           photo_indirect=not args.grey_indirect,
+                           pheomelanin_ratio=None if args.pheomelanin_ratio == "free" else float(args.pheomelanin_ratio))
     result = fit_appearance(args.capture, settings=s)
     truth = json.loads((Path(args.capture) / "truth.json").read_text())
     out = score(result, truth)
     rep = result.report
     its = [h["seconds"] for h in rep["history"]]
-    out.update(model=args.model, views=len(rep["views"]), background=args.background, iterations=args.iterations,
+    out.update(photo_indirect=not args.grey_indirect, pheomelanin_ratio=args.pheomelanin_ratio, model=args.model, views=len(rep["views"]), background=args.background, iterations=args.iterations,
                spp=args.spp, resolution=rep["resolution"], loss=rep["loss"], noise_floor=rep["noise_floor"],
                shadows=rep.get("shadows"), shadow_seconds=rep.get("shadow_seconds"), pixel_fraction=args.pixel_fraction,
                views_per_iteration=args.views_per_iteration,
-               loss_over_floor=rep["loss_over_floor"], seconds=rep["seconds"],
+               photo_noise_floor=rep.get("photo_noise_floor"), floor=rep["floor"], floor_kind=rep["floor_kind"],
+               loss_over_floor=rep["loss_over_floor"], loss_over_renderer_floor=rep["loss_over_renderer_floor"],
+               seconds=rep["seconds"],
                seconds_per_iteration=float(np.median(its)) if its else 0.0)
     # one forward render of the same pixels at the same spp, for the iteration-cost ratio
     out["forward_seconds"] = rep.get("forward_seconds")

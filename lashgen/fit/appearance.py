@@ -54,13 +54,20 @@ class AppearanceSettings:
     background: str = "inpaint"  # or "true" (synthetic captures: truth/background_<view>.exr)
     init_radius: float = 0.02
     init_albedo: float = 0.1
-    init_melanin: tuple = (1.0, 0.3)
+    init_melanin: tuple = (1.0, 0.1)
+    # hair model: pheomelanin held at this multiple of eumelanin (the prior's 0.25 / 2.5);
+    # None fits it freely. In dark lashes it adds under 5 % of the absorption, less than
+    # RGB photos resolve, so a free pheomelanin wanders and drags eumelanin with it.
+    pheomelanin_ratio: float | None = 0.1
     radius_bounds: tuple = (0.004, 0.08)
     max_depth: int = 4
     seed: int = 0
     shadows: bool = True  # darken inpainted backgrounds by the lashes' shadows (needs the eye mesh)
     shadow_spp: int = 8
     shadow_updates: int = 3  # times the shadows are recomputed from the current radii
+    # light from the eye onto the lashes read off each view's background where the view sees
+    # the point (render_fit.SparseView._photo_radiance); False: path traced off a grey eye
+    photo_indirect: bool = True
 
     def __post_init__(self):
         if self.model not in MODELS:
@@ -75,6 +82,8 @@ class AppearanceSettings:
             raise LashgenError(f"--shadow-updates: {self.shadow_updates} must be >= 0")
         if self.shadow_spp < 1:
             raise LashgenError(f"shadow_spp: {self.shadow_spp} must be >= 1")
+        if self.pheomelanin_ratio is not None and not 0.0 < self.pheomelanin_ratio <= 10.0:
+            raise LashgenError(f"--pheomelanin-ratio: {self.pheomelanin_ratio} must be in (0, 10] (or free)")
         if self.background not in ("inpaint", "true"):
             raise LashgenError(f"--background: {self.background!r} is not inpaint or true")
 
@@ -115,10 +124,12 @@ def _resize_view(view, resolution):
     w, h = resolution
     if (w, h) == (view.camera.width, view.camera.height):
         return view
-    img = cv2.resize(view.image, (w, h), interpolation=cv2.INTER_AREA)
+    def resize(img):
+        return None if img is None else cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
+
     from lashgen.fit.views import View
 
-    return View(view.name, view.camera.resized(w, h), img, view.path)
+    return View(view.name, view.camera.resized(w, h), resize(view.image), view.path, resize(view.repeat))
 
 
 class Adam:
@@ -186,6 +197,8 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
         colour = np.full((len(views), n, N_CONTROL, 3), float(s.init_albedo))
     else:
         colour = np.broadcast_to(np.asarray(s.init_melanin, float), (n, N_CONTROL, 2)).copy()
+        if s.pheomelanin_ratio is not None:
+            colour[..., 1] = s.pheomelanin_ratio * colour[..., 0]
     if initial is not None:
         radius = np.array(initial[0], float).reshape(n, N_CONTROL)
         c0 = np.asarray(initial[1], float)
@@ -195,7 +208,7 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
     exposure = float(cap.get("exposure_scale", 1.0))
     import cv2
 
-    fit_views, view_info, holes, inpainted, shadow_px = [], [], [], [], []
+    fit_views, view_info, holes, inpainted, shadow_px, repeats = [], [], [], [], [], []
     for k, v in enumerate(views):
         near = lash_mask(v.camera, points, radius_mm=s.radius_bounds[1], extra_px=2.0) > 0
         ys, xs = np.nonzero(near)
@@ -214,8 +227,10 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
             # where the shadow ratio is needed: the hole and the rim inpainting reads from
             ring = cv2.dilate(hole, np.ones((15, 15), np.uint8))[::SHADOW_STRIDE, ::SHADOW_STRIDE]
             shadow_px.append(np.stack(np.nonzero(ring)[::-1], 1) * SHADOW_STRIDE)
+        repeats.append(None if v.repeat is None else v.repeat[ys, xs].astype(np.float64))
         fit_views.append(SparseView(mi, scene, k, v.camera, np.stack([xs, ys], 1), v.image[ys, xs], bg,
-                                    exposure=exposure, info=info, max_depth=s.max_depth))
+                                    exposure=exposure, info=info, max_depth=s.max_depth,
+                                    photo_indirect=s.photo_indirect))
         z = v.camera.project(points[seen[k]])[1] if seen[k].any() else np.array([1.0])
         view_info.append({"name": v.name, "pixels": int(len(xs)), "lashes_seen": int(seen[k].sum()),
                           "blur_px_median": float(np.median(v.camera.blur_radius_px(z))),
@@ -259,9 +274,11 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
 
     log_r = np.log(radius)
     log_c = np.log(colour)
+    tied = s.model == "hair" and s.pheomelanin_ratio is not None and initial is None
     adam = Adam([log_r.shape, log_c.shape])
     history = []
     rng = np.random.default_rng([s.seed, 5])
+
     for it in range(s.iterations):
         t_it = time.time()
         r, col = np.exp(log_r), np.exp(log_c)
@@ -300,10 +317,15 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
             g_r += fv.radius_gradient(lashes, r, adj_img, samples_per_segment=s.edge_samples,
                                       seed=it * 131 + k + 7)
         decay = s.lr_decay ** (it / max(1, s.iterations - 1))
-        log_r, log_c = adam.step([log_r, log_c], [g_r * r, g_c * col], [s.lr * decay, s.colour_lr * decay])
+        g_log_c = g_c * col
+        if tied:  # pheomelanin = ratio * eumelanin: both move with log eumelanin
+            g_log_c = np.stack([g_log_c.sum(-1), np.zeros_like(g_log_c[..., 0])], -1)
+        log_r, log_c = adam.step([log_r, log_c], [g_r * r, g_log_c], [s.lr * decay, s.colour_lr * decay])
         log_r = np.clip(log_r, np.log(s.radius_bounds[0]), np.log(s.radius_bounds[1]))
         hi = np.log(0.95) if s.model == "diffuse" else np.log(20.0)
         log_c = np.clip(log_c, np.log(1e-3), hi)
+        if tied:
+            log_c[..., 1] = log_c[..., 0] + np.log(s.pheomelanin_ratio)
         dt = time.time() - t_it
         history.append({"iteration": it, "loss": float(loss), "seconds": dt})
         _progress(it, s.iterations, loss, dt, quiet)
@@ -320,9 +342,10 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
         set_state(r, col, k)
         fv.render(spp=s.spp, seed=8001 + k, subset=_share(rng, len(fv.pixels), s.pixel_fraction))
     forward_seconds = time.time() - t_fwd
-    # final residual per view and the Monte Carlo noise floor (two seeds of the final state),
-    # on at most EVAL_PIXELS random pixels of each view
-    final, floor = [], []
+    # final residual per view and the Monte Carlo noise floors, on at most EVAL_PIXELS random
+    # pixels of each view: the renderer's (two seeds of the final state) and, where the
+    # capture has second shots, the photos' own (photo vs repeat); see residual_floor
+    final, floor, photo_floor = [], [], []
     for k, fv in enumerate(fit_views):
         set_state(r, col, k)
         sub = _share(rng, len(fv.pixels), min(1.0, EVAL_PIXELS / len(fv.pixels)))
@@ -332,6 +355,11 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
         final.append(float(np.abs(a - photo).mean()))
         floor.append(float(np.abs(a - b).mean() / np.sqrt(2)))
         view_info[k].update(loss=final[-1], noise_floor=floor[-1])
+        if repeats[k] is not None:
+            again = repeats[k] if sub is None else repeats[k][sub]
+            photo_floor.append(float(np.abs(photo - again).mean() / np.sqrt(2)))
+            view_info[k].update(photo_noise_floor=photo_floor[-1],
+                                floor=residual_floor(floor[-1], photo_floor[-1]))
     albedo = melanin = view_albedo = None
     if s.model == "diffuse":
         view_albedo = col
@@ -346,8 +374,24 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
               "noise_floor": float(np.average(floor, weights=weights)), "views": view_info,
               "forward_seconds": forward_seconds, "shadows": bool(shade), "shadow_seconds": shadow_seconds,
               "history": history}
-    report["loss_over_floor"] = report["loss"] / max(report["noise_floor"], 1e-12)
+    report["loss_over_renderer_floor"] = report["loss"] / max(report["noise_floor"], 1e-12)
+    if len(photo_floor) == len(fit_views):  # every view has a second shot
+        report["photo_noise_floor"] = float(np.average(photo_floor, weights=weights))
+        report["floor"] = float(np.average([vi["floor"] for vi in view_info], weights=weights))
+        report["floor_kind"] = "renderer and photo"
+    else:
+        report["floor"], report["floor_kind"] = report["noise_floor"], "renderer only (no second shots)"
+    report["loss_over_floor"] = report["loss"] / max(report["floor"], 1e-12)
     return AppearanceResult(r, albedo, melanin, view_albedo, seen, report)
+
+
+def residual_floor(renderer_floor, photo_floor):
+    """The L1 residual a perfect model would leave: the fitted render and the photo carry
+    independent Monte Carlo (or sensor) noise, each measured as |a - b| / sqrt(2) from two
+    renders or two shots, and independent noises add in quadrature. (Combining per-view
+    means rather than per-pixel noise levels makes this a slight underestimate, so the
+    residual / floor ratio errs high.)"""
+    return float(np.hypot(renderer_floor, photo_floor))
 
 
 def darkest_views_albedo(view_albedo, seen, default=0.1):

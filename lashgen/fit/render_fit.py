@@ -32,6 +32,9 @@ from lashgen.model.profiles import N_CONTROL, segment_weights
 from lashgen.model.prior import EUMELANIN_SIGMA_A, PHEOMELANIN_SIGMA_A
 
 
+_PHOTO_SKIPS = 2  # lashes a point of the eye may be seen through for its light to be read off the photo
+
+
 def profile_matrix(t):
     """(len(t), N_CONTROL) weights of a piecewise-linear profile at t in [0, 1]."""
     index, w = segment_weights(np.asarray(t, dtype=np.float64))
@@ -97,7 +100,7 @@ class SparseView:
     gradient (edge sampling)."""
 
     def __init__(self, mi, scene, sensor_index, camera, pixels, photo, background, *, exposure, info,
-                 max_depth=4):
+                 max_depth=4, photo_indirect=True):
         import drjit as dr
 
         self.mi, self.dr = mi, dr
@@ -117,6 +120,9 @@ class SparseView:
 
         self._lash_id = _shape_id(mi, info.lash_shape)
         self._real_segments = info.lash_count * info.segments_per_lash
+        self.photo_indirect = bool(photo_indirect)
+        self._w2c = [[float(x) for x in row] for row in camera.world_to_camera()]
+        self._eye_point = mi.Point3f(*[float(x) for x in camera.origin])
 
     # -- the composite value of a camera ray ----------------------------------------------
     def _lash_radiance(self, si, sampler, active):
@@ -137,15 +143,44 @@ class SparseView:
         w_bs = dr.select(ok, f_bs / dr.detach(pdf_bs), 0.0)
         with dr.suspend_grad():
             ray2 = si.spawn_ray(si.to_world(bs.wo))
-            lp, _, _ = self.cont.sample(scene, sampler, mi.RayDifferential3f(ray2), None, ok)
             si2 = scene.ray_intersect(ray2, ok)
-            le2 = si2.emitter(scene).eval(si2, ok)
+            from_photo, l_photo = self._photo_radiance(si2, ok) if self.photo_indirect else (mi.Bool(False), 0.0)
+            traced = ok & ~from_photo
+            lp, _, _ = self.cont.sample(scene, sampler, mi.RayDifferential3f(ray2), None, traced)
+            le2 = si2.emitter(scene).eval(si2, traced)
             ds2 = mi.DirectionSample3f(scene, si2, si)
-            p_em2 = scene.pdf_emitter_direction(si, ds2, ok)
-            mis_bs = dr.select(ok, pdf_bs / (pdf_bs + p_em2), 0.0)
+            p_em2 = scene.pdf_emitter_direction(si, ds2, traced)
+            mis_bs = dr.select(traced, pdf_bs / (pdf_bs + p_em2), 0.0)
             # the continuation counts the emission it hits first with weight 1: re-weight it
-            lind = dr.select(ok, lp - le2 + le2 * mis_bs, 0.0)
+            lind = dr.select(traced, lp - le2 + le2 * mis_bs, 0.0)
+            lind = dr.select(from_photo, l_photo, lind)
         return L + w_bs * lind
+
+    def _photo_radiance(self, si2, active):
+        """Light reaching a lash from the eye region, read off the photo: where the lash's
+        continuation ray hits a point of the eye that this view sees (nothing but lashes
+        between it and the camera), the lash-free background there, in scene units, is the
+        radiance leaving it (skin taken as diffuse, so its radiance towards the lash is that
+        towards the camera). Above all it is the light behind a lash that its
+        transmission lobes carry to the camera, which a grey stand-in eye gets wrong.
+        Returns (used, radiance); elsewhere the continuation is path traced."""
+        mi, dr = self.mi, self.dr
+        rt = self._w2c
+        p = si2.p
+        cx, cy, cz = [rt[i][0] * p.x + rt[i][1] * p.y + rt[i][2] * p.z + rt[i][3] for i in range(3)]
+        w, h = int(self.camera.width), int(self.camera.height)
+        f = float(self.camera.focal_px)  # a numpy scalar here would pull the rays to the host
+        z = dr.maximum(cz, 1e-6)
+        u, v = f * cx / z + w / 2, f * cy / z + h / 2
+        u, v = dr.select(dr.isfinite(u), u, -1.0), dr.select(dr.isfinite(v), v, -1.0)
+        is_eye = si2.is_valid() & (dr.reinterpret_array(mi.UInt32, si2.shape) != self._lash_id)
+        use = active & is_eye & (cz > 0) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
+        back = step_past_lashes(mi, self.scene, si2.spawn_ray_to(self._eye_point), self._lash_id,
+                                max_skips=_PHOTO_SKIPS, active=use)
+        use &= ~self.scene.ray_test(back, use)
+        flat = mi.UInt32(dr.clip(mi.Int32(v), 0, h - 1)) * w + mi.UInt32(dr.clip(mi.Int32(u), 0, w - 1))
+        radiance = mi.Color3f(*[dr.gather(mi.Float, self._bg[c], flat, use) for c in range(3)]) / self.exposure
+        return use, radiance
 
     def _composite(self, ray, pixel, sampler):
         """Lash radiance where the ray's first hit is a lash, else the background at the

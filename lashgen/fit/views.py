@@ -3,7 +3,9 @@
 A capture is a folder with ``capture.json`` as ``lashgen capture`` writes it (real
 captures in the same format work the same way): every view needs width, height, fov,
 to_world (or K and world_to_camera), focus_distance, aperture_radius and an image
-(``image_linear`` EXR preferred, else the sRGB ``image``). ``truth.json`` is never read.
+(``image_linear`` EXR preferred, else the sRGB ``image``). Optionally ``image_repeat``: a
+second shot of the same view (same pose and light, independent noise), from which the fit
+measures the photos' own noise floor. ``truth.json`` is never read.
 """
 
 from dataclasses import dataclass
@@ -22,6 +24,7 @@ class View:
     camera: Camera
     image: np.ndarray  # (h, w, 3) linear RGB float32
     path: str
+    repeat: np.ndarray | None = None  # a second shot of the view (h, w, 3), for its noise floor
 
 
 def _camera_from_view(v, where):
@@ -78,16 +81,29 @@ def load_views(capture_dir, *, names=None):
             img = srgb_decode(read_png(path).astype(np.float32) / 255.0)
         else:
             raise LashgenError(f"{where}: no image (give image or image_linear)")
-        img = np.asarray(img, dtype=np.float32)
-        if img.shape[:2] != (cam.height, cam.width):
-            raise LashgenError(f"{path}: image is {img.shape[1]}x{img.shape[0]} but the view says "
-                               f"{cam.width}x{cam.height}")
-        out.append(View(name, cam, img[..., :3], str(path)))
+        img = _checked_size(np.asarray(img, dtype=np.float32), cam, path)
+        repeat = None
+        if "image_repeat" in v:
+            rpath = cap_dir / v["image_repeat"]
+            if not rpath.exists():
+                raise LashgenError(f"{where}: image_repeat: {rpath} not found")
+            repeat = read_exr(rpath).get("RGB")
+            if repeat is None:
+                raise LashgenError(f"{rpath}: EXR has no RGB channels")
+            repeat = _checked_size(np.asarray(repeat, dtype=np.float32), cam, rpath)[..., :3]
+        out.append(View(name, cam, img[..., :3], str(path), repeat))
     if names is not None:
         missing = sorted(set(names) - {v.name for v in out})
         if missing:
             raise LashgenError(f"{cap_dir / 'capture.json'}: no view named {missing[0]!r}")
     return out, cap
+
+
+def _checked_size(img, cam, path):
+    if img.shape[:2] != (cam.height, cam.width):
+        raise LashgenError(f"{path}: image is {img.shape[1]}x{img.shape[0]} but the view says "
+                           f"{cam.width}x{cam.height}")
+    return img
 
 
 def strands_in_views(points, views, *, min_fraction=0.5):

@@ -17,7 +17,7 @@ def capture(tmp_path_factory):
 
     d = tmp_path_factory.mktemp("cap")
     run_capture(d, seed=2, resolution=(160, 120), spp=4, lash_model="diffuse", views=["cam05", "cam06"],
-                backgrounds=True, quiet=True)
+                backgrounds=True, repeats=True, quiet=True)
     return d
 
 
@@ -40,6 +40,21 @@ def test_fit_writes_the_same_lashes_with_radius_and_colour(capture, tmp_path):
     assert report["history"][-1]["loss"] < report["history"][0]["loss"]  # it fits
 
 
+def test_second_shots_give_the_photos_noise_floor(capture):
+    """With a repeat shot per view the floor is the renderer's and the photos' noise in
+    quadrature, and the residual is judged against it."""
+    from lashgen.fit.appearance import AppearanceSettings, fit_appearance, residual_floor
+
+    assert residual_floor(3.0, 4.0) == pytest.approx(5.0)
+    rep = fit_appearance(capture, settings=AppearanceSettings(iterations=0, spp=2), quiet=True).report
+    assert rep["floor_kind"] == "renderer and photo"
+    for v in rep["views"]:
+        assert v["photo_noise_floor"] > 0  # two shots at 4 spp differ
+        assert v["floor"] == pytest.approx(np.hypot(v["noise_floor"], v["photo_noise_floor"]))
+    assert rep["loss_over_floor"] == pytest.approx(rep["loss"] / rep["floor"])
+    assert rep["loss_over_renderer_floor"] == pytest.approx(rep["loss"] / rep["noise_floor"])
+
+
 def test_hair_model_and_true_backgrounds(capture, tmp_path):
     from lashgen.fit.appearance import AppearanceSettings, fit_appearance
 
@@ -47,6 +62,12 @@ def test_hair_model_and_true_backgrounds(capture, tmp_path):
     r = fit_appearance(capture, settings=s, quiet=True)
     assert r.melanin.shape == (r.radius.shape[0], 6, 2) and r.albedo is None
     assert r.report["views"][0]["name"] == "cam05"
+    # pheomelanin follows eumelanin at the set ratio, which moved
+    assert np.allclose(r.melanin[..., 1], 0.1 * r.melanin[..., 0])
+    assert np.abs(r.melanin[..., 0] - s.init_melanin[0]).max() > 0.01
+    s.pheomelanin_ratio = None
+    free = fit_appearance(capture, settings=s, quiet=True).melanin
+    assert not np.allclose(free[..., 1], 0.1 * free[..., 0])
 
 
 def broken(capture, tmp_path, edit):
@@ -82,10 +103,16 @@ def test_bad_captures_give_clear_errors(capture, tmp_path):
         (d / "strands.json").write_text(json.dumps(st))
     with pytest.raises(LashgenError, match="no lash is inside any view"):
         fit_appearance(broken(capture, tmp_path / "c", far_strands), settings=s, quiet=True)
+    def lost_repeat(d, cap):
+        (d / cap["views"][0]["image_repeat"]).unlink()
+    with pytest.raises(LashgenError, match=r"views\[0\]: image_repeat: .*cam05.repeat.exr not found"):
+        fit_appearance(broken(capture, tmp_path / "d", lost_repeat), settings=s, quiet=True)
     with pytest.raises(LashgenError, match="capture file not found"):
         fit_appearance(tmp_path / "nowhere", settings=s, quiet=True)
     with pytest.raises(LashgenError, match=r"--model: 'fur' is not one of"):
         AppearanceSettings(model="fur")
+    with pytest.raises(LashgenError, match=r"--pheomelanin-ratio: -1.0 must be in \(0, 10\]"):
+        AppearanceSettings(model="hair", pheomelanin_ratio=-1.0)
 
 
 def test_opencv_extrinsics_alone_are_enough(capture, tmp_path):

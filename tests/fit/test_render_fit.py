@@ -122,3 +122,34 @@ def test_radius_and_colour_gradients_match_finite_differences_under_depth_of_fie
         rm[:, cps] *= 1 - h
         fd = (loss(rp, col) - loss(rm, col)) / (2 * h)
         assert np.sum(g_r[:, cps] * r[:, cps]) / fd == pytest.approx(1.0, abs=0.15)
+
+
+def test_light_from_the_eye_is_read_off_the_background_where_the_view_sees_it(fd_setup):
+    """A continuation ray that lands on a point of the eye the camera sees gets the
+    background pixel the point projects to (in scene units)."""
+    from lashgen.fit.render_fit import SparseView
+    from lashgen.render.behind import step_past_lashes
+
+    mi, params, key, view, lashes, *_ = fd_setup
+    cam = view.camera
+    ramp = np.zeros((cam.height, cam.width, 3), np.float32)
+    ramp[..., 0] = np.arange(cam.width)[None] / cam.width
+    ramp[..., 1] = np.arange(cam.height)[:, None] / cam.height
+    ramp[..., 2] = 0.5
+    v = SparseView(mi, view.scene, 0, cam, view.pixels, view.photo, ramp, exposure=view.exposure, info=view.info)
+    px = view.pixels[:: max(1, len(view.pixels) // 400)]
+    rt = cam.world_to_camera()
+    d_cam = np.stack([(px[:, 0] + 0.5 - cam.width / 2) / cam.focal_px,
+                      (px[:, 1] + 0.5 - cam.height / 2) / cam.focal_px, np.ones(len(px))], 1)
+    d = d_cam @ rt[:, :3]  # R^T d: world directions through the pixel centres
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    o = np.broadcast_to(cam.origin, d.shape)
+    ray = mi.Ray3f(mi.Point3f(*[mi.Float(o[:, i].astype(np.float32)) for i in range(3)]),
+                   mi.Vector3f(*[mi.Float(d[:, i].astype(np.float32)) for i in range(3)]))
+    ray = step_past_lashes(mi, v.scene, ray, v._lash_id)
+    si = v.scene.ray_intersect(ray)
+    used, radiance = v._photo_radiance(si, mi.Bool(True))
+    hit, used = np.asarray(si.is_valid()), np.asarray(used)
+    assert hit.mean() > 0.9 and used[hit].mean() > 0.95  # points the camera sees are read off the photo
+    got = np.stack([np.asarray(radiance[i]) for i in range(3)], 1)[used] * v.exposure
+    assert np.allclose(got, ramp[px[used, 1], px[used, 0]], atol=1e-5)
