@@ -69,8 +69,9 @@ def main():
     ap.add_argument("--shadow-spp", type=int, default=8)
     ap.add_argument("--backgrounds", action="store_true", help="with --make: also render true backgrounds")
     ap.add_argument("--pheomelanin-ratio", default="0.1", help="hair model: fixed pheomelanin / eumelanin, or free")
-    ap.add_argument("--grey-indirect", action="store_true",
-                    help="light from the eye onto the lashes path traced off a grey eye, not read off the photos")
+    ap.add_argument("--indirect", choices=["auto", "photo", "grey"], default="auto",
+                    help="light from the eye onto the lashes: read off the photos, path traced off a grey eye, "
+                         "or the model's default (photo for hair, grey for diffuse)")
     args = ap.parse_args()
     res = tuple(int(x) for x in args.resolution.split("x")) if args.resolution else None
     if args.make:
@@ -89,14 +90,14 @@ def main():
                            edge_samples=args.edge_samples, background=args.background,
                            pixel_fraction=args.pixel_fraction, shadows=not args.no_shadows,
                            shadow_updates=args.shadow_updates, shadow_spp=args.shadow_spp,
-                           photo_indirect=not args.grey_indirect,
+                           photo_indirect={"auto": None, "photo": True, "grey": False}[args.indirect],
                            pheomelanin_ratio=None if args.pheomelanin_ratio == "free" else float(args.pheomelanin_ratio))
     result = fit_appearance(args.capture, settings=s)
     truth = json.loads((Path(args.capture) / "truth.json").read_text())
     out = score(result, truth)
     rep = result.report
     its = [h["seconds"] for h in rep["history"]]
-    out.update(photo_indirect=not args.grey_indirect, pheomelanin_ratio=args.pheomelanin_ratio, model=args.model, views=len(rep["views"]), background=args.background, iterations=args.iterations,
+    out.update(photo_indirect=s.photo_indirect, pheomelanin_ratio=args.pheomelanin_ratio, model=args.model, views=len(rep["views"]), background=args.background, iterations=args.iterations,
                spp=args.spp, resolution=rep["resolution"], loss=rep["loss"], noise_floor=rep["noise_floor"],
                shadows=rep.get("shadows"), shadow_seconds=rep.get("shadow_seconds"), pixel_fraction=args.pixel_fraction,
                views_per_iteration=args.views_per_iteration,

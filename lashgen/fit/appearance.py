@@ -66,12 +66,16 @@ class AppearanceSettings:
     shadow_spp: int = 8
     shadow_updates: int = 3  # times the shadows are recomputed from the current radii
     # light from the eye onto the lashes read off each view's background where the view sees
-    # the point (render_fit.SparseView._photo_radiance); False: path traced off a grey eye
-    photo_indirect: bool = True
+    # the point (render_fit.SparseView._photo_radiance), or path traced off a grey eye.
+    # None: on for the hair model, whose transmission lobes carry the light behind a lash;
+    # off for the diffuse one, where it changed nothing measurable and cost 1.6x per iteration
+    photo_indirect: bool | None = None
 
     def __post_init__(self):
         if self.model not in MODELS:
             raise LashgenError(f"--model: {self.model!r} is not one of {', '.join(MODELS)}")
+        if self.photo_indirect is None:
+            self.photo_indirect = self.model == "hair"
         if self.iterations < 0:
             raise LashgenError(f"--iterations: {self.iterations} must be >= 0")
         if self.spp < 2:

@@ -148,3 +148,11 @@ def test_lash_shadows_darken_the_inpainted_hole_only():
     assert np.array_equal(bg[hole == 0], inpainted[hole == 0])
     assert abs(bg[29:31, 38:42].mean() / 0.6 - 0.5) < 0.08  # the shadow's core
     assert bg[hole > 0].max() <= 0.6 + 1e-6  # shadows never brighten
+
+
+def test_light_off_the_photos_is_the_hair_models_default():
+    from lashgen.fit.appearance import AppearanceSettings
+
+    assert AppearanceSettings(model="hair").photo_indirect is True
+    assert AppearanceSettings(model="diffuse").photo_indirect is False
+    assert AppearanceSettings(model="diffuse", photo_indirect=True).photo_indirect is True
