@@ -54,14 +54,12 @@ def capture_look(seed, lash_model="hair"):
                 texture_variant=int(rng.integers(6)), lash_model=lash_model)
 
 
-def write_backgrounds(mi, region, lashes, cams, rig, look, *, spp, seed, scale, out):
-    """truth/background_<cam>.exr: each view behind its lashes, their shadows kept."""
+def write_backgrounds(mi, scene, info, cams, *, spp, seed, scale, out):
+    """truth/background_<cam>.exr: each view of the capture's scene behind its lashes, their
+    shadows kept."""
     from lashgen.render.behind import render_behind_lashes
     from lashgen.render.image import write_exr
-    from lashgen.render.scene import build_scene
 
-    scene, info = build_scene(mi, region, lashes, cams, rig.lights, look, spp=spp, target=rig.target,
-                              workdir=str(out.parent / ".work"))
     for i, cam in enumerate(cams):
         linear = render_behind_lashes(mi, scene, info, sensor_index=i, spp=spp, seed=int(seed) * 100 + 50 + i)
         write_exr(out / f"background_{cam.name}.exr", {"RGB": linear * scale})
@@ -130,7 +128,7 @@ def run_capture(out_dir, *, seed=0, resolution=None, spp=64, lash_model="hair", 
     if backgrounds:
         # what each photo shows behind its lashes (their shadows included)
         (out / "truth").mkdir(exist_ok=True)
-        write_backgrounds(mi, region, lashes, cams, r, look, spp=spp, seed=seed, scale=scale, out=out / "truth")
+        write_backgrounds(mi, scene, info, cams, spp=spp, seed=seed, scale=scale, out=out / "truth")
     write_eye_mesh(region, out / "eye.obj")
     registered = None
     if region.implantation_vertices:
