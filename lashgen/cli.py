@@ -160,7 +160,8 @@ def cmd_capture(args):
 
     res = _resolution(args.resolution) if args.resolution else None
     run_capture(args.out, seed=args.seed, resolution=res, spp=args.spp, lash_model=args.lash_model, rig=args.rig,
-                eye=getattr(args, "eye", None), params=args.params, views=args.views, backgrounds=args.backgrounds, repeats=args.repeats)
+                eye=getattr(args, "eye", None), params=args.params, views=args.views, backgrounds=args.backgrounds,
+                repeats=args.repeats)
     return 0
 
 

@@ -91,13 +91,15 @@ def main():
                            pixel_fraction=args.pixel_fraction, shadows=not args.no_shadows,
                            shadow_updates=args.shadow_updates, shadow_spp=args.shadow_spp,
                            photo_indirect={"auto": None, "photo": True, "grey": False}[args.indirect],
-                           pheomelanin_ratio=None if args.pheomelanin_ratio == "free" else float(args.pheomelanin_ratio))
+                           pheomelanin_ratio=(None if args.pheomelanin_ratio == "free"
+                                              else float(args.pheomelanin_ratio)))
     result = fit_appearance(args.capture, settings=s)
     truth = json.loads((Path(args.capture) / "truth.json").read_text())
     out = score(result, truth)
     rep = result.report
     its = [h["seconds"] for h in rep["history"]]
-    out.update(photo_indirect=s.photo_indirect, pheomelanin_ratio=args.pheomelanin_ratio, model=args.model, views=len(rep["views"]), background=args.background, iterations=args.iterations,
+    out.update(photo_indirect=s.photo_indirect, pheomelanin_ratio=args.pheomelanin_ratio, model=args.model,
+               views=len(rep["views"]), background=args.background, iterations=args.iterations,
                spp=args.spp, resolution=rep["resolution"], loss=rep["loss"], noise_floor=rep["noise_floor"],
                shadows=rep.get("shadows"), shadow_seconds=rep.get("shadow_seconds"), pixel_fraction=args.pixel_fraction,
                views_per_iteration=args.views_per_iteration,
