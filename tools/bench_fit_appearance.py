@@ -72,6 +72,8 @@ def main():
     ap.add_argument("--indirect", choices=["auto", "photo", "grey"], default="auto",
                     help="light from the eye onto the lashes: read off the photos, path traced off a grey eye, "
                          "or the model's default (photo for hair, grey for diffuse)")
+    ap.add_argument("--colour-beta1", type=float, help="Adam momentum on the colours (default: the model's)")
+    ap.add_argument("--no-levels", action="store_true", help="hair: every melanin control point on its own")
     args = ap.parse_args()
     res = tuple(int(x) for x in args.resolution.split("x")) if args.resolution else None
     if args.make:
@@ -90,6 +92,7 @@ def main():
                            edge_samples=args.edge_samples, background=args.background,
                            pixel_fraction=args.pixel_fraction, shadows=not args.no_shadows,
                            shadow_updates=args.shadow_updates, shadow_spp=args.shadow_spp,
+                           melanin_levels=not args.no_levels, colour_beta1=args.colour_beta1,
                            photo_indirect={"auto": None, "photo": True, "grey": False}[args.indirect],
                            pheomelanin_ratio=(None if args.pheomelanin_ratio == "free"
                                               else float(args.pheomelanin_ratio)))
@@ -98,7 +101,7 @@ def main():
     out = score(result, truth)
     rep = result.report
     its = [h["seconds"] for h in rep["history"]]
-    out.update(photo_indirect=s.photo_indirect, pheomelanin_ratio=args.pheomelanin_ratio, model=args.model,
+    out.update(colour_beta1=s.colour_beta1, melanin_levels=s.melanin_levels, photo_indirect=s.photo_indirect, pheomelanin_ratio=args.pheomelanin_ratio, model=args.model,
                views=len(rep["views"]), background=args.background, iterations=args.iterations,
                spp=args.spp, resolution=rep["resolution"], loss=rep["loss"], noise_floor=rep["noise_floor"],
                shadows=rep.get("shadows"), shadow_seconds=rep.get("shadow_seconds"), pixel_fraction=args.pixel_fraction,
@@ -107,6 +110,8 @@ def main():
                loss_over_floor=rep["loss_over_floor"], loss_over_renderer_floor=rep["loss_over_renderer_floor"],
                seconds=rep["seconds"],
                seconds_per_iteration=float(np.median(its)) if its else 0.0)
+    if rep["history"] and "melanin_level" in rep["history"][0]:
+        out["melanin_level_history"] = [[round(x, 3) for x in h["melanin_level"]] for h in rep["history"]]
     # one forward render of the same pixels at the same spp, for the iteration-cost ratio
     out["forward_seconds"] = rep.get("forward_seconds")
     if out["forward_seconds"]:

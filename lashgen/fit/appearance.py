@@ -45,6 +45,11 @@ class AppearanceSettings:
     # colours move further than radii: from the paper's 0.1 to a black lash's ~0.002 is 4 log
     # units, so a step of 0.1 decaying 10x (1.5 log units in 40 iterations) cannot get there
     colour_lr: float = 0.3
+    # hair model: log melanin = a level per eyelid (Adam step colour_lr, moved by the gradient
+    # of all its lashes) + each control point's deviation from it (this smaller step): see
+    # MelaninLevels. False: every control point on its own, with step colour_lr
+    melanin_levels: bool = True
+    deviation_lr: float = 0.1
     lr_decay: float = 0.1
     pixel_fraction: float = 1.0
     views: list | None = None
@@ -70,12 +75,22 @@ class AppearanceSettings:
     # None: on for the hair model, whose transmission lobes carry the light behind a lash;
     # off for the diffuse one, where it changed nothing measurable and cost 1.6x per iteration
     photo_indirect: bool | None = None
+    # Adam's momentum (beta1) on the colours; None: 0.9 for diffuse, 0.5 for hair. A dark
+    # lash's loss is steep on the light side and nearly flat on the dark side (it absorbs
+    # almost everything either way), so with 0.9 the momentum gathered on the way down from
+    # the light start carries melanin ~25 iterations past the truth, deep into the flat side
+    # (4 views, true radii: 2.2x the truth with 0.9, 0.90x with 0.5)
+    colour_beta1: float | None = None
 
     def __post_init__(self):
         if self.model not in MODELS:
             raise LashgenError(f"--model: {self.model!r} is not one of {', '.join(MODELS)}")
         if self.photo_indirect is None:
             self.photo_indirect = self.model == "hair"
+        if self.colour_beta1 is None:
+            self.colour_beta1 = 0.5 if self.model == "hair" else 0.9
+        if not 0.0 <= self.colour_beta1 < 1.0:
+            raise LashgenError(f"colour_beta1: {self.colour_beta1} must be in [0, 1)")
         if self.iterations < 0:
             raise LashgenError(f"--iterations: {self.iterations} must be >= 0")
         if self.spp < 2:
@@ -137,17 +152,22 @@ def _resize_view(view, resolution):
 
 
 class Adam:
-    def __init__(self, shapes):
+    """Adam on a list of arrays; beta1 is one value or one per array."""
+
+    def __init__(self, shapes, beta1=0.9, beta2=0.99):
         self.m = [np.zeros(s) for s in shapes]
         self.v = [np.zeros(s) for s in shapes]
         self.t = 0
+        self.beta1 = list(beta1) if np.ndim(beta1) else [beta1] * len(shapes)
+        self.beta2 = beta2
 
     def step(self, params, grads, lrs):
         """One step; ``lrs`` holds one learning rate per parameter array."""
         self.t += 1
-        b1, b2 = 0.9, 0.99
+        b2 = self.beta2
         out = []
         for k, (p, g, lr) in enumerate(zip(params, grads, lrs)):
+            b1 = self.beta1[k]
             self.m[k] = b1 * self.m[k] + (1 - b1) * g
             self.v[k] = b2 * self.v[k] + (1 - b2) * g * g
             mh = self.m[k] / (1 - b1 ** self.t)
@@ -278,8 +298,11 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
 
     log_r = np.log(radius)
     log_c = np.log(colour)
-    tied = s.model == "hair" and s.pheomelanin_ratio is not None and initial is None
-    adam = Adam([log_r.shape, log_c.shape])
+    tied = s.model == "hair" and s.pheomelanin_ratio is not None
+    levels = MelaninLevels(np.array([st.eyelid == "lower" for st in strands.lashes], int), seen.any(axis=0),
+                           log_c) if s.model == "hair" and s.melanin_levels else None
+    shapes = [log_r.shape, log_c.shape] if levels is None else [log_r.shape, *levels.shapes]
+    adam = Adam(shapes, beta1=[0.9] + [s.colour_beta1] * (len(shapes) - 1))
     history = []
     rng = np.random.default_rng([s.seed, 5])
 
@@ -317,21 +340,27 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
                 g_c[k] += lashes.rows_grad(g_rows)
             else:
                 g_c += lashes.rows_grad(sigma_grad_to_melanin(g_rows))
-            adj_img = np.sign(adj_img) * (scale / (3 * total_px * s.pixel_fraction))
             g_r += fv.radius_gradient(lashes, r, adj_img, samples_per_segment=s.edge_samples,
                                       seed=it * 131 + k + 7)
         decay = s.lr_decay ** (it / max(1, s.iterations - 1))
         g_log_c = g_c * col
         if tied:  # pheomelanin = ratio * eumelanin: both move with log eumelanin
             g_log_c = np.stack([g_log_c.sum(-1), np.zeros_like(g_log_c[..., 0])], -1)
-        log_r, log_c = adam.step([log_r, log_c], [g_r * r, g_log_c], [s.lr * decay, s.colour_lr * decay])
-        log_r = np.clip(log_r, np.log(s.radius_bounds[0]), np.log(s.radius_bounds[1]))
         hi = np.log(0.95) if s.model == "diffuse" else np.log(20.0)
-        log_c = np.clip(log_c, np.log(1e-3), hi)
+        if levels is None:
+            log_r, log_c = adam.step([log_r, log_c], [g_r * r, g_log_c], [s.lr * decay, s.colour_lr * decay])
+            log_c = np.clip(log_c, np.log(1e-3), hi)
+        else:
+            log_r, *state = adam.step([log_r, *levels.state], [g_r * r, *levels.gradients(g_log_c)],
+                                      [s.lr * decay, s.colour_lr * decay, s.deviation_lr * decay])
+            log_c = levels.set(state, np.log(1e-3), hi)
+        log_r = np.clip(log_r, np.log(s.radius_bounds[0]), np.log(s.radius_bounds[1]))
         if tied:
             log_c[..., 1] = log_c[..., 0] + np.log(s.pheomelanin_ratio)
         dt = time.time() - t_it
         history.append({"iteration": it, "loss": float(loss), "seconds": dt})
+        if levels is not None:
+            history[-1]["melanin_level"] = np.exp(levels.level[:, 0]).tolist()
         _progress(it, s.iterations, loss, dt, quiet)
     if not quiet and s.iterations:
         print(file=sys.stderr)
@@ -387,6 +416,54 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
         report["floor"], report["floor_kind"] = report["noise_floor"], "renderer only (no second shots)"
     report["loss_over_floor"] = report["loss"] / max(report["floor"], 1e-12)
     return AppearanceResult(r, albedo, melanin, view_albedo, seen, report)
+
+
+class MelaninLevels:
+    """The hair fit's melanin as a level per eyelid plus per-control-point deviations:
+    log c[i, j] = level[lid[i]] + deviation[i, j] (c (n, 6, 2)).
+
+    Dark lashes absorb almost all light, so a lash's photo barely changes once it is dark
+    enough: per control point the loss is nearly flat on the dark side, and independent
+    steps from a light start overshoot into that flat region and stay (4 views: eumelanin
+    1.5x the truth, 2x at the roots). The level sums the gradient of every lash of its lid
+    (the lash-set model's shared look: a lash is a darker or lighter copy of its lid's
+    profile), which is far less noisy, so it finds the lid's melanin quickly and comes back
+    when it overshoots; the deviations then only have to move the lashes' own spread, with
+    a smaller step. Lashes no view sees keep the level. After each step the seen lashes'
+    mean deviation is moved into the level, so the split stays unique."""
+
+    def __init__(self, lid, seen, log_c):
+        self.lid = np.asarray(lid, int)  # (n,) 0 upper, 1 lower
+        self.seen = np.asarray(seen, bool)
+        self.level = np.stack([log_c[self.lid == k].mean(axis=(0, 1)) if (self.lid == k).any()
+                               else np.zeros(log_c.shape[-1]) for k in range(2)])  # (2, channels)
+        self.deviation = log_c - self.level[self.lid][:, None, :]
+
+    @property
+    def shapes(self):
+        return [self.level.shape, self.deviation.shape]
+
+    @property
+    def state(self):
+        return [self.level, self.deviation]
+
+    def gradients(self, g_log_c):
+        """Gradients of level and deviation from that of log c (n, 6, channels)."""
+        g_level = np.stack([g_log_c[self.lid == k].sum(axis=(0, 1)) for k in range(2)])
+        return [g_level, g_log_c]
+
+    def set(self, state, lo, hi):
+        """Take Adam's new (level, deviation); returns log c clipped to [lo, hi]."""
+        self.level, dev = (np.array(x, float) for x in state)
+        for k in range(2):
+            m = (self.lid == k) & self.seen
+            if m.any():
+                shift = dev[m].mean(axis=(0, 1))
+                self.level[k] += shift
+                dev[self.lid == k] -= shift
+        log_c = np.clip(self.level[self.lid][:, None, :] + dev, lo, hi)
+        self.deviation = log_c - self.level[self.lid][:, None, :]
+        return log_c
 
 
 def residual_floor(renderer_floor, photo_floor):

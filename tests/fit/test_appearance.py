@@ -156,3 +156,52 @@ def test_light_off_the_photos_is_the_hair_models_default():
     assert AppearanceSettings(model="hair").photo_indirect is True
     assert AppearanceSettings(model="diffuse").photo_indirect is False
     assert AppearanceSettings(model="diffuse", photo_indirect=True).photo_indirect is True
+
+
+def test_hair_colours_move_with_little_momentum():
+    from lashgen.fit.appearance import AppearanceSettings
+
+    assert AppearanceSettings(model="hair").colour_beta1 == 0.5
+    assert AppearanceSettings(model="diffuse").colour_beta1 == 0.9
+    with pytest.raises(LashgenError, match="colour_beta1"):
+        AppearanceSettings(colour_beta1=1.0)
+
+
+def _adam_on_a_one_sided_slope(beta1):
+    """Adam (the fit's schedule: step 0.3 decaying 10x over 30 steps) on a loss that is 20x
+    steeper below its minimum at 0 than above it, as a dark lash's loss in log melanin."""
+    from lashgen.fit.appearance import Adam
+
+    x, adam = np.array([-2.0]), Adam([(1,)], beta1=beta1)
+    for it in range(30):
+        grad = np.where(x < 0, -20.0, 1.0)
+        (x,) = adam.step([x], [grad], [0.3 * 0.1 ** (it / 29)])
+    return abs(float(x[0]))
+
+
+def test_little_momentum_does_not_overshoot_into_the_flat_side():
+    assert _adam_on_a_one_sided_slope(0.9) > 0.5  # carried far past the minimum
+    assert _adam_on_a_one_sided_slope(0.5) < 0.1
+
+
+def test_melanin_levels_pool_each_lid_and_keep_the_split_unique():
+    from lashgen.fit.appearance import MelaninLevels
+
+    lid = np.array([0, 0, 0, 1, 1])
+    seen = np.array([True, True, False, True, True])
+    rng = np.random.default_rng(0)
+    log_c = rng.normal(0.5, 0.2, (5, 6, 2))
+    lv = MelaninLevels(lid, seen, log_c)
+    np.testing.assert_allclose(lv.level[lid][:, None, :] + lv.deviation, log_c)
+    g = rng.normal(size=(5, 6, 2))
+    g_level, g_dev = lv.gradients(g)
+    np.testing.assert_allclose(g_level, [g[:3].sum((0, 1)), g[3:].sum((0, 1))])
+    np.testing.assert_allclose(g_dev, g)
+    # a new state: the same log c, with the seen lashes' mean deviation moved into the level
+    target = lv.level[lid][:, None, :] + lv.deviation + 0.3
+    out = lv.set([lv.level, lv.deviation + 0.3], -10.0, 10.0)
+    np.testing.assert_allclose(out, target)
+    for k in (0, 1):
+        np.testing.assert_allclose(lv.deviation[(lid == k) & seen].mean(axis=(0, 1)), 0.0, atol=1e-12)
+    np.testing.assert_allclose(lv.level[lid][:, None, :] + lv.deviation, out)
+    assert lv.set([lv.level, lv.deviation], -10.0, 0.6).max() <= 0.6  # clipped
