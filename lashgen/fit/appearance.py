@@ -12,7 +12,8 @@ Colour models:
   leak into the others; the final albedo is the mean of the darkest quarter of the views
   that see the lash (``darkest_views_albedo``).
 - ``hair``: eumelanin and pheomelanin of Mitsuba's ``hair`` BSDF, shared by all views
-  (its specular lobes are physical), needing the capture's lights.
+  (its specular lobes are physical), needing the capture's lights; moved as a level per
+  eyelid plus per-control-point deviations, with little momentum (``MelaninLevels``).
 See ``lashgen.fit.render_fit`` for the renderer and its gradients.
 """
 
@@ -427,9 +428,9 @@ class MelaninLevels:
     steps from a light start overshoot into that flat region and stay (4 views: eumelanin
     1.5x the truth, 2x at the roots). The level sums the gradient of every lash of its lid
     (the lash-set model's shared look: a lash is a darker or lighter copy of its lid's
-    profile), which is far less noisy, so it finds the lid's melanin quickly and comes back
-    when it overshoots; the deviations then only have to move the lashes' own spread, with
-    a smaller step. Lashes no view sees keep the level. After each step the seen lashes'
+    profile), which is far less noisy, so with little momentum (colour_beta1 0.5) it finds
+    the lid's melanin quickly and turns back when it overshoots; the deviations then only
+    have to move the lashes' own spread, with a smaller step. Lashes no view sees keep the level. After each step the seen lashes'
     mean deviation is moved into the level, so the split stays unique."""
 
     def __init__(self, lid, seen, log_c):
