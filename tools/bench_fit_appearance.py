@@ -85,6 +85,7 @@ def main():
         print(f"capture rendered in {time.time() - t:.0f} s")
         args.capture = args.make
         res = None
+    from lashgen.cli import _pheomelanin_ratio
     from lashgen.fit.appearance import AppearanceSettings, fit_appearance
 
     s = AppearanceSettings(model=args.model, iterations=args.iterations, spp=args.spp, views=args.views,
@@ -94,15 +95,15 @@ def main():
                            shadow_updates=args.shadow_updates, shadow_spp=args.shadow_spp,
                            melanin_levels=not args.no_levels, colour_beta1=args.colour_beta1,
                            photo_indirect={"auto": None, "photo": True, "grey": False}[args.indirect],
-                           pheomelanin_ratio=(None if args.pheomelanin_ratio == "free"
-                                              else float(args.pheomelanin_ratio)))
+                           pheomelanin_ratio=_pheomelanin_ratio(args.pheomelanin_ratio))
     result = fit_appearance(args.capture, settings=s)
     truth = json.loads((Path(args.capture) / "truth.json").read_text())
     out = score(result, truth)
     rep = result.report
     its = [h["seconds"] for h in rep["history"]]
-    out.update(colour_beta1=s.colour_beta1, melanin_levels=s.melanin_levels, photo_indirect=s.photo_indirect, pheomelanin_ratio=args.pheomelanin_ratio, model=args.model,
-               views=len(rep["views"]), background=args.background, iterations=args.iterations,
+    out.update(colour_beta1=s.colour_beta1, melanin_levels=s.melanin_levels, photo_indirect=s.photo_indirect,
+               pheomelanin_ratio=args.pheomelanin_ratio, model=args.model, views=len(rep["views"]),
+               background=args.background, iterations=args.iterations,
                spp=args.spp, resolution=rep["resolution"], loss=rep["loss"], noise_floor=rep["noise_floor"],
                shadows=rep.get("shadows"), shadow_seconds=rep.get("shadow_seconds"), pixel_fraction=args.pixel_fraction,
                views_per_iteration=args.views_per_iteration,

@@ -20,8 +20,7 @@ import numpy as np
 def main():
     from lashgen.capture import capture_individual, capture_look, write_repeats
     from lashgen.fileio import write_json
-    from lashgen.fit.appearance import AppearanceSettings, _strand_points
-    from lashgen.fit.inpaint import lash_mask
+    from lashgen.fit.appearance import AppearanceSettings, _strand_points, fit_pixel_mask
     from lashgen.model import read_strands
     from lashgen.render.backend import mitsuba
     from lashgen.render.image import read_exr
@@ -45,7 +44,7 @@ def main():
     for cam, row in zip(cams, cj["views"]):
         photo = read_exr(cap / row["image_linear"])["RGB"]
         again = read_exr(cap / row["image_repeat"])["RGB"]
-        near = lash_mask(cam, points, radius_mm=AppearanceSettings().radius_bounds[1], extra_px=2.0) > 0  # the fit's
+        near = fit_pixel_mask(cam, points, AppearanceSettings())
         floors[cam.name] = float(np.abs(photo - again)[near].mean() / np.sqrt(2))
         print(f"{cam.name}: photo noise floor {floors[cam.name]:.4f}", flush=True)
     print(json.dumps({"photo_noise_floor": floors, "mean": float(np.mean(list(floors.values())))}))

@@ -25,6 +25,8 @@ import time
 import numpy as np
 
 from lashgen.errors import LashgenError
+from lashgen.model.lashset import LID_CODE
+from lashgen.model.params import LIDS
 from lashgen.model.profiles import N_CONTROL
 
 MODELS = ("diffuse", "hair")
@@ -116,6 +118,14 @@ class AppearanceResult:
     view_albedo: np.ndarray | None  # (V, n, 6, 3) per-view albedos (diffuse)
     seen: np.ndarray  # (V, n) bool
     report: dict = field(default_factory=dict)
+
+
+def fit_pixel_mask(camera, points, settings):
+    """(h, w) bool: the pixels a view's fit renders and scores, those within the largest
+    allowed lash radius of a centre line plus 2 px (edges, defocus)."""
+    from lashgen.fit.inpaint import lash_mask
+
+    return lash_mask(camera, points, radius_mm=settings.radius_bounds[1], extra_px=2.0) > 0
 
 
 def resample_polyline(points, m):
@@ -235,7 +245,7 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
 
     fit_views, view_info, holes, inpainted, shadow_px, repeats = [], [], [], [], [], []
     for k, v in enumerate(views):
-        near = lash_mask(v.camera, points, radius_mm=s.radius_bounds[1], extra_px=2.0) > 0
+        near = fit_pixel_mask(v.camera, points, s)
         ys, xs = np.nonzero(near)
         if s.background == "true":
             bg_path = cap_dir / "truth" / f"background_{v.name}.exr"
@@ -300,7 +310,7 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
     log_r = np.log(radius)
     log_c = np.log(colour)
     tied = s.model == "hair" and s.pheomelanin_ratio is not None
-    levels = MelaninLevels(np.array([st.eyelid == "lower" for st in strands.lashes], int), seen.any(axis=0),
+    levels = MelaninLevels(np.array([LID_CODE[st.eyelid] for st in strands.lashes]), seen.any(axis=0),
                            log_c) if s.model == "hair" and s.melanin_levels else None
     shapes = [log_r.shape, log_c.shape] if levels is None else [log_r.shape, *levels.shapes]
     adam = Adam(shapes, beta1=[0.9] + [s.colour_beta1] * (len(shapes) - 1))
@@ -430,14 +440,15 @@ class MelaninLevels:
     (the lash-set model's shared look: a lash is a darker or lighter copy of its lid's
     profile), which is far less noisy, so with little momentum (colour_beta1 0.5) it finds
     the lid's melanin quickly and turns back when it overshoots; the deviations then only
-    have to move the lashes' own spread, with a smaller step. Lashes no view sees keep the level. After each step the seen lashes'
-    mean deviation is moved into the level, so the split stays unique."""
+    have to move the lashes' own spread, with a smaller step. Lashes no view sees keep the
+    level. After each step the seen lashes' mean deviation is moved into the level, so the
+    split stays unique."""
 
     def __init__(self, lid, seen, log_c):
-        self.lid = np.asarray(lid, int)  # (n,) 0 upper, 1 lower
+        self.lid = np.asarray(lid, int)  # (n,) index into LIDS
         self.seen = np.asarray(seen, bool)
         self.level = np.stack([log_c[self.lid == k].mean(axis=(0, 1)) if (self.lid == k).any()
-                               else np.zeros(log_c.shape[-1]) for k in range(2)])  # (2, channels)
+                               else np.zeros(log_c.shape[-1]) for k in range(len(LIDS))])  # (lids, channels)
         self.deviation = log_c - self.level[self.lid][:, None, :]
 
     @property
@@ -450,13 +461,13 @@ class MelaninLevels:
 
     def gradients(self, g_log_c):
         """Gradients of level and deviation from that of log c (n, 6, channels)."""
-        g_level = np.stack([g_log_c[self.lid == k].sum(axis=(0, 1)) for k in range(2)])
+        g_level = np.stack([g_log_c[self.lid == k].sum(axis=(0, 1)) for k in range(len(LIDS))])
         return [g_level, g_log_c]
 
     def set(self, state, lo, hi):
         """Take Adam's new (level, deviation); returns log c clipped to [lo, hi]."""
         self.level, dev = (np.array(x, float) for x in state)
-        for k in range(2):
+        for k in range(len(LIDS)):
             m = (self.lid == k) & self.seen
             if m.any():
                 shift = dev[m].mean(axis=(0, 1))
