@@ -156,7 +156,7 @@ def cmd_render(args):
 
 
 def cmd_capture(args):
-    from lashgen.capture import run_capture
+    from lashgen.capture.run import run_capture
 
     res = _resolution(args.resolution) if args.resolution else None
     run_capture(args.out, seed=args.seed, resolution=res, spp=args.spp, lash_model=args.lash_model, rig=args.rig,
@@ -175,7 +175,7 @@ def _pheomelanin_ratio(text):
 
 
 def cmd_fit_appearance(args):
-    from lashgen.fit.appearance import AppearanceSettings, fit_appearance, write_result
+    from lashgen.appearance.fit import AppearanceSettings, fit_appearance, write_result
 
     settings = AppearanceSettings(model=args.model, iterations=args.iterations, spp=args.spp, views=args.views,
                                   views_per_iteration=args.views_per_iteration,
@@ -305,9 +305,9 @@ def build_parser():
     sp.add_argument("--quiet", action="store_true")
     sp.set_defaults(func=cmd_fit_appearance)
 
-    from lashgen.fit import commands as fit_commands
+    from lashgen.estimate import commands as estimate_commands
 
-    fit_commands.register(sub, eye_help)
+    estimate_commands.register(sub, eye_help)
     return p
 
 

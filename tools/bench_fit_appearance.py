@@ -77,7 +77,7 @@ def main():
     args = ap.parse_args()
     res = tuple(int(x) for x in args.resolution.split("x")) if args.resolution else None
     if args.make:
-        from lashgen.capture import run_capture
+        from lashgen.capture.run import run_capture
 
         t = time.time()
         run_capture(args.make, seed=args.seed, resolution=res, spp=args.capture_spp, lash_model=args.model,
@@ -86,7 +86,7 @@ def main():
         args.capture = args.make
         res = None
     from lashgen.cli import _pheomelanin_ratio
-    from lashgen.fit.appearance import AppearanceSettings, fit_appearance
+    from lashgen.appearance.fit import AppearanceSettings, fit_appearance
 
     s = AppearanceSettings(model=args.model, iterations=args.iterations, spp=args.spp, views=args.views,
                            views_per_iteration=args.views_per_iteration, resolution=res,

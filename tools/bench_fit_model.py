@@ -1,4 +1,4 @@
-"""Benchmark of the semantic-model fit (lashgen.fit): speed on one core and accuracy.
+"""Benchmark of the semantic-model fit (lashgen.estimate): speed on one core and accuracy.
 
     PYTHONPATH=. python tools/bench_fit_model.py [--seeds 6] [--repeat 5]
 
@@ -29,11 +29,11 @@ import numpy as np  # noqa: E402
 from scipy import stats  # noqa: E402
 
 from lashgen.eye import default_eye  # noqa: E402
-from lashgen.fit.lashfit import THETA, closest_arc_length, fit_lashes, model_frames  # noqa: E402
-from lashgen.fit.prepare import prepare_strands  # noqa: E402
-from lashgen.fit.setparams import (density_standard_errors, estimate_params, profile_standard_errors,  # noqa: E402
+from lashgen.estimate.lashfit import THETA, closest_arc_length, fit_lashes, model_frames  # noqa: E402
+from lashgen.estimate.prepare import prepare_strands  # noqa: E402
+from lashgen.estimate.setparams import (density_standard_errors, estimate_params, profile_standard_errors,  # noqa: E402
                                    smoothed_density)
-from lashgen.fit.synthetic import arc_points, defective_strands  # noqa: E402
+from lashgen.estimate.synthetic import arc_points, defective_strands  # noqa: E402
 from lashgen.model import Strands, default_params, default_prior, sample_lashes  # noqa: E402
 from lashgen.model.params import INDEX, LIDS  # noqa: E402
 from lashgen.model.profiles import evaluate  # noqa: E402
@@ -62,7 +62,7 @@ def curve_error(fit, lashes, length):
     q = np.matmul(pts - roots[:, None], m)
     k = np.radians(fit.curvature)
     s = closest_arc_length(q, k, fit.length)
-    from lashgen.fit.lashfit import arc_yz
+    from lashgen.estimate.lashfit import arc_yz
 
     y, z = arc_yz(s, k[:, None])
     d2 = q[..., 0] ** 2 + (q[..., 1] - y) ** 2 + (q[..., 2] - z) ** 2

@@ -42,7 +42,7 @@ mi = mitsuba()
 from lashgen.synth.config import defaults
 from lashgen.synth.sample import draw_spec
 from lashgen.render.scene import build_scene, Look
-from lashgen.render.camera import Camera
+from lashgen.camera import Camera
 from lashgen.eye import build_eye_region, Morphology
 from lashgen.model import sample_lashes
 from lashgen.model.params import LashSetParams

@@ -11,7 +11,7 @@ import tempfile
 
 import numpy as np
 
-from lashgen.render.image import read_png, write_png
+from lashgen.image import read_png, write_png
 from lashgen.synth.config import defaults
 from lashgen.synth.sample import draw_spec, render_spec
 

@@ -18,12 +18,12 @@ import numpy as np
 
 
 def main():
-    from lashgen.capture import capture_individual, capture_look, write_repeats
+    from lashgen.capture.run import capture_individual, capture_look, write_repeats
     from lashgen.fileio import write_json
-    from lashgen.fit.appearance import AppearanceSettings, _strand_points, fit_pixel_mask
+    from lashgen.appearance.fit import AppearanceSettings, _strand_points, fit_pixel_mask
     from lashgen.model import read_strands
     from lashgen.render.backend import mitsuba
-    from lashgen.render.image import read_exr
+    from lashgen.image import read_exr
     from lashgen.render.rigs import load_rig
     from lashgen.render.scene import build_scene
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from lashgen.errors import LashgenError
 from lashgen.fileio import read_json
-from lashgen.render.camera import Camera, look_at
+from lashgen.camera import Camera, look_at
 
 
 @dataclass

@@ -19,7 +19,7 @@ import numpy as np
 from lashgen.eye import Morphology, build_eye_region
 from lashgen.fileio import atomic_write_text
 from lashgen.model import default_prior, load_prior, sample_lashes
-from lashgen.render.camera import Camera, look_at
+from lashgen.camera import Camera, look_at
 
 FILES = {  # manifest key -> (folder, extension)
     "image": ("images", ".png"),
@@ -143,7 +143,7 @@ def render_spec(spec, config, out_dir, *, timings=None, eye=None, flat=False):
     ``eye`` overrides the spec's procedural morphology (e.g. a registered mesh)."""
     from lashgen.model.params import LashSetParams
     from lashgen.render.backend import mitsuba
-    from lashgen.render.image import add_sensor_noise, auto_exposure, to_png8, write_exr, write_png
+    from lashgen.image import add_sensor_noise, auto_exposure, to_png8, write_exr, write_png
     from lashgen.render.labels import label_pass, point_visibility
     from lashgen.render.scene import Look, build_scene, LASH_SAMPLES
 

@@ -3,13 +3,6 @@ import pytest
 
 
 @pytest.fixture(scope="session")
-def mi():
-    from lashgen.render.backend import mitsuba
-
-    return mitsuba("llvm_ad_rgb")
-
-
-@pytest.fixture(scope="session")
 def eye():
     from lashgen.eye import default_eye
 

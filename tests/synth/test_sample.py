@@ -6,7 +6,7 @@ from dataclasses import asdict
 import numpy as np
 import pytest
 
-from lashgen.render.image import read_exr, read_png
+from lashgen.image import read_exr, read_png
 from lashgen.synth.config import defaults
 from lashgen.synth.sample import draw_spec, render_spec
 

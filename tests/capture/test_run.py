@@ -7,8 +7,8 @@ import numpy as np
 from lashgen.cli import main
 from lashgen.eye import load_eye
 from lashgen.model import read_strands
-from lashgen.render.camera import Camera
-from lashgen.render.image import read_exr, read_png
+from lashgen.camera import Camera
+from lashgen.image import read_exr, read_png
 
 
 def test_capture_writes_views_geometry_and_truth(tmp_path):

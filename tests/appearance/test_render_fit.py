@@ -4,7 +4,7 @@ against central finite differences of the true-geometry render under depth of fi
 import numpy as np
 import pytest
 
-from lashgen.fit.render_fit import FitLashes, profile_matrix
+from lashgen.appearance.render_fit import FitLashes, profile_matrix
 
 
 @pytest.fixture(scope="module")
@@ -40,18 +40,19 @@ def test_gradient_maps_are_the_adjoints_of_the_forward_maps(fit_lashes):
 @pytest.fixture(scope="module")
 def fd_setup(tmp_path_factory):
     """Twenty lashes of a capture seen by one close, strongly defocused thin-lens camera."""
-    from lashgen.capture import run_capture
-    from lashgen.fit import appearance as A
-    from lashgen.fit.inpaint import lash_mask
-    from lashgen.fit.render_fit import SparseView
-    from lashgen.fit.views import load_views
+    from lashgen.capture.run import run_capture
+    from lashgen.appearance import fit as A
+    from lashgen.appearance.inpaint import lash_mask
+    from lashgen.appearance.render_fit import SparseView
+    from lashgen.capture import Capture
     from lashgen.model import read_strands
     from lashgen.render.backend import mitsuba
 
     mi = mitsuba()
     cap = tmp_path_factory.mktemp("cap")
     run_capture(cap, seed=4, resolution=(240, 180), spp=4, lash_model="diffuse", views=["cam05"], quiet=True)
-    views, capj = load_views(cap)
+    capj = Capture.read(cap)
+    views = capj.load_views()
     cam = views[0].camera
     cam.aperture_radius = 12.0  # a few pixels of defocus blur across the lashes' depth range
     pts = A._strand_points(read_strands(cap / "strands.json"), "strands")[::10][:20]
@@ -65,12 +66,12 @@ def fd_setup(tmp_path_factory):
     ys, xs = np.nonzero(near)
     bg = np.full((cam.height, cam.width, 3), 0.3, np.float32)
     view = SparseView(mi, scene, 0, cam, np.stack([xs, ys], 1), np.zeros((len(xs), 3)), bg,
-                      exposure=capj["exposure_scale"], info=info)
+                      exposure=capj.exposure_scale, info=info)
 
     def set_state(radius, colour):
         params["lashes.control_points"] = mi.Float(np.ravel(A._with_sentinel(lashes.control_points(radius), info))
                                                    .astype(np.float32))
-        from lashgen.fit.render_fit import texture_tensor
+        from lashgen.appearance.render_fit import texture_tensor
         params[key] = texture_tensor(mi, A._rows(lashes, colour, "diffuse", 0, info))
         params.update()
 
@@ -127,7 +128,7 @@ def test_radius_and_colour_gradients_match_finite_differences_under_depth_of_fie
 def test_light_from_the_eye_is_read_off_the_background_where_the_view_sees_it(fd_setup):
     """A continuation ray that lands on a point of the eye the camera sees gets the
     background pixel the point projects to (in scene units)."""
-    from lashgen.fit.render_fit import SparseView
+    from lashgen.appearance.render_fit import SparseView
     from lashgen.render.behind import step_past_lashes
 
     mi, params, key, view, lashes, *_ = fd_setup

@@ -1,5 +1,5 @@
 """Descriptive statistics: per-lash CSV and the Figure-19 style plots
-(lashgen/fit/stats.py)."""
+(lashgen/estimate/stats.py)."""
 
 import csv
 import io
@@ -7,8 +7,8 @@ import io
 import numpy as np
 import pytest
 
-from lashgen.fit.lashfit import fit_strands
-from lashgen.fit.stats import CSV_COLUMNS, csv_text, figure, save_figure, spline_band
+from lashgen.estimate.lashfit import fit_strands
+from lashgen.estimate.stats import CSV_COLUMNS, csv_text, figure, save_figure, spline_band
 from lashgen.model import Strands, sample_lashes
 
 

@@ -1,11 +1,11 @@
 """Strand preparation: root end, eyelid, point picking and the strands that are skipped
-(lashgen/fit/prepare.py)."""
+(lashgen/estimate/prepare.py)."""
 
 import numpy as np
 import pytest
 
 from lashgen.errors import LashgenError
-from lashgen.fit.prepare import pick_points, prepare_strands
+from lashgen.estimate.prepare import pick_points, prepare_strands
 from lashgen.model import Strand, Strands
 
 

@@ -14,7 +14,7 @@ Colour models:
 - ``hair``: eumelanin and pheomelanin of Mitsuba's ``hair`` BSDF, shared by all views
   (its specular lobes are physical), needing the capture's lights; moved as a level per
   eyelid plus per-control-point deviations, with little momentum (``MelaninLevels``).
-See ``lashgen.fit.render_fit`` for the renderer and its gradients.
+See ``lashgen.appearance.render_fit`` for the renderer and its gradients.
 """
 
 from dataclasses import dataclass, field
@@ -123,7 +123,7 @@ class AppearanceResult:
 def fit_pixel_mask(camera, points, settings):
     """(h, w) bool: the pixels a view's fit renders and scores, those within the largest
     allowed lash radius of a centre line plus 2 px (edges, defocus)."""
-    from lashgen.fit.inpaint import lash_mask
+    from lashgen.appearance.inpaint import lash_mask
 
     return lash_mask(camera, points, radius_mm=settings.radius_bounds[1], extra_px=2.0) > 0
 
@@ -146,20 +146,6 @@ def _strand_points(strands, source):
     if not pts:
         raise LashgenError(f"{source}: holds no lashes")
     return np.stack(pts)
-
-
-def _resize_view(view, resolution):
-    import cv2
-
-    w, h = resolution
-    if (w, h) == (view.camera.width, view.camera.height):
-        return view
-    def resize(img):
-        return None if img is None else cv2.resize(img, (w, h), interpolation=cv2.INTER_AREA)
-
-    from lashgen.fit.views import View
-
-    return View(view.name, view.camera.resized(w, h), resize(view.image), view.path, resize(view.repeat))
 
 
 class Adam:
@@ -202,20 +188,21 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
     constants, colour (n, 6, 3) albedo or (n, 6, 2) melanin; with 0 iterations the report
     then scores that state (e.g. the truth of a synthetic capture: the best residual a fit
     can reach with these backgrounds)."""
-    from lashgen.fit.inpaint import inpaint, lash_mask
-    from lashgen.fit.render_fit import (FitLashes, SparseView, melanin_rows_to_sigma, sigma_grad_to_melanin,
+    from lashgen.appearance.inpaint import inpaint, lash_mask
+    from lashgen.appearance.render_fit import (FitLashes, SparseView, melanin_rows_to_sigma, sigma_grad_to_melanin,
                                         texture_tensor)
-    from lashgen.fit.views import load_views, strands_in_views
+    from lashgen.capture import Capture, strands_in_views
     from lashgen.model import read_strands
     from lashgen.render.backend import mitsuba
-    from lashgen.render.image import read_exr
+    from lashgen.image import read_exr
 
     s = settings or AppearanceSettings()
-    cap_dir = Path(capture_dir)
-    views, cap = load_views(cap_dir, names=s.views)
+    cap = Capture.read(capture_dir)
+    cap_dir = cap.root
+    views = cap.load_views(s.views)
     if s.resolution:
-        views = [_resize_view(v, s.resolution) for v in views]
-    strands_path = Path(strands_path) if strands_path else cap_dir / cap.get("strands", "strands.json")
+        views = [v.resized(*s.resolution) for v in views]
+    strands_path = Path(strands_path) if strands_path else cap.path(cap.strands or "strands.json")
     strands = read_strands(strands_path)
     points = _strand_points(strands, strands_path)
     seen = strands_in_views(points, views)
@@ -240,7 +227,7 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
         colour = np.broadcast_to(c0, colour.shape).copy()
     scene, info, tex_key = _build_fit_scene(mi, cap_dir, cap, views, lashes, radius, colour, s)
     params = mi.traverse(scene)
-    exposure = float(cap.get("exposure_scale", 1.0))
+    exposure = cap.exposure_scale
     import cv2
 
     fit_views, view_info, holes, inpainted, shadow_px, repeats = [], [], [], [], [], []
@@ -287,7 +274,7 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
         params.update()
 
     # lash shadows on inpainted backgrounds: recomputed from the current radii a few times
-    has_eye = bool(cap.get("eye_mesh")) and (cap_dir / cap["eye_mesh"]).exists()
+    has_eye = bool(cap.eye_mesh) and cap.path(cap.eye_mesh).exists()
     shade = s.shadows and s.background == "inpaint" and has_eye and s.shadow_updates > 0
     shadow_at = set(np.linspace(0, max(s.iterations - 1, 0), s.shadow_updates).astype(int).tolist()) if shade else set()
 
@@ -522,7 +509,7 @@ def lash_shadow_background(pixels, inpainted, hole, with_lashes, without_lashes,
     unchanged outside the hole, and inside it the shadow relative to the rim's."""
     import cv2
 
-    from lashgen.fit.inpaint import inpaint
+    from lashgen.appearance.inpaint import inpaint
 
     h, w = inpainted.shape[:2]
     ratio = np.where(without_lashes > 1e-6, with_lashes / np.maximum(without_lashes, 1e-6), 1.0)
@@ -544,7 +531,7 @@ def _rows(lashes, colour, model, view, info):
     if model == "diffuse":
         rows = lashes.rows(colour[view])
     else:
-        from lashgen.fit.render_fit import melanin_rows_to_sigma
+        from lashgen.appearance.render_fit import melanin_rows_to_sigma
 
         rows = melanin_rows_to_sigma(lashes.rows(colour))
     if info.sentinel is not None:
@@ -566,11 +553,11 @@ def _build_fit_scene(mi, cap_dir, cap, views, lashes, radius, colour, s):
     scene = {"type": "scene", "integrator": {"type": "path", "max_depth": int(s.max_depth)}}
     for k, v in enumerate(views):
         scene[f"sensor_{k:02d}"] = sensor_dict(mi, v.camera, spp=s.spp)
-    lights = cap.get("lights") or [{"name": "env", "type": "environment", "top": 1.0, "bottom": 1.0,
+    lights = cap.lights or [{"name": "env", "type": "environment", "top": 1.0, "bottom": 1.0,
                                     "colour_temperature": 6500}]
-    scene.update(light_dicts(mi, lights, np.asarray(cap.get("light_target", [0, 1.5, 11.0]), float)))
+    scene.update(light_dicts(mi, lights, np.asarray(cap.light_target or [0, 1.5, 11.0], float)))
     info = SceneInfo(lash_count=lashes.n, segments_per_lash=lashes.segments)
-    eye_mesh = cap.get("eye_mesh")
+    eye_mesh = cap.eye_mesh
     # sentinel curve (see scene.write_lash_curves): a tiny lash 10 m behind the lashes, away
     # from the cameras, where no ray of the fit ever goes
     towards_cameras = np.mean([v.camera.origin for v in views], axis=0) - lashes.points[:, 0].mean(axis=0)
@@ -605,7 +592,7 @@ def _build_fit_scene(mi, cap_dir, cap, views, lashes, radius, colour, s):
 def write_result(result, strands_path, out_path, *, report_path=None):
     """The fitted strands (same lashes, same order) with radius and albedo / melanin per
     point from the profiles, and the per-view report beside it."""
-    from lashgen.fit.render_fit import profile_matrix
+    from lashgen.appearance.render_fit import profile_matrix
     from lashgen.model import read_strands, write_strands
     from lashgen.model.strands import Strand, Strands
 

@@ -16,6 +16,7 @@ Output folder:
                    rays pass through them, their shadows are kept), to evaluate fits
 """
 
+import dataclasses
 import json
 from pathlib import Path
 import sys
@@ -23,8 +24,9 @@ import time
 
 import numpy as np
 
+from lashgen.capture.format import Capture, View
 from lashgen.errors import LashgenError
-from lashgen.fileio import write_json
+from lashgen.fileio import atomic_write_text
 
 DEFAULT_RESOLUTION = (2048, 1536)
 
@@ -58,7 +60,7 @@ def write_backgrounds(mi, scene, info, cams, *, spp, seed, scale, out):
     """truth/background_<cam>.exr: each view of the capture's scene behind its lashes, their
     shadows kept."""
     from lashgen.render.behind import render_behind_lashes
-    from lashgen.render.image import write_exr
+    from lashgen.image import write_exr
 
     for i, cam in enumerate(cams):
         linear = render_behind_lashes(mi, scene, info, sensor_index=i, spp=spp, seed=int(seed) * 100 + 50 + i)
@@ -68,19 +70,19 @@ def write_backgrounds(mi, scene, info, cams, *, spp, seed, scale, out):
 REPEAT_SEED = 7919  # render-seed offset of the second shots
 
 
-def write_repeats(mi, scene, view_rows, *, spp, seed, scale, out, quiet=True):
+def write_repeats(mi, scene, views, *, spp, seed, scale, out, quiet=True):
     """views/<cam>.repeat.exr: every view rendered again with another seed (same scene,
-    exposure and spp), recorded in its view row as ``image_repeat``."""
-    from lashgen.render.image import write_exr
+    exposure and spp), recorded in its View as ``repeat_file``."""
+    from lashgen.image import write_exr
 
     t0 = time.time()
-    for i, row in enumerate(view_rows):
+    for i, view in enumerate(views):
         linear = np.asarray(mi.render(scene, sensor=i, spp=spp, seed=int(seed) * 100 + REPEAT_SEED + i),
                             dtype=np.float32)
-        write_exr(out / "views" / f"{row['name']}.repeat.exr", {"RGB": linear * scale})
-        row["image_repeat"] = f"views/{row['name']}.repeat.exr"
+        write_exr(out / "views" / f"{view.name}.repeat.exr", {"RGB": linear * scale})
+        view.repeat_file = f"views/{view.name}.repeat.exr"
         if not quiet:
-            print(f"\rcapture: second shot {i + 1}/{len(view_rows)} ({time.time() - t0:.0f} s)", end="",
+            print(f"\rcapture: second shot {i + 1}/{len(views)} ({time.time() - t0:.0f} s)", end="",
                   file=sys.stderr)
     if not quiet:
         print(file=sys.stderr)
@@ -91,7 +93,7 @@ def run_capture(out_dir, *, seed=0, resolution=None, spp=64, lash_model="hair", 
     from lashgen.eye.loading import export_registered, write_eye_mesh
     from lashgen.model import Strands, write_strands
     from lashgen.render.backend import mitsuba
-    from lashgen.render.image import auto_exposure, to_png8, write_exr, write_png
+    from lashgen.image import auto_exposure, to_png8, write_exr, write_png
     from lashgen.render.rigs import load_rig
     from lashgen.render.scene import build_scene
 
@@ -116,9 +118,8 @@ def run_capture(out_dir, *, seed=0, resolution=None, spp=64, lash_model="hair", 
         img = linear * scale
         write_png(out / "views" / f"{cam.name}.png", to_png8(img))
         write_exr(out / "views" / f"{cam.name}.exr", {"RGB": img})
-        row = {"name": cam.name, "image": f"views/{cam.name}.png", "image_linear": f"views/{cam.name}.exr",
-               **{k: v for k, v in cam.to_dict().items() if k != "name"}}
-        view_rows.append(row)
+        view_rows.append(View(cam.name, cam, image_file=f"views/{cam.name}.png",
+                              linear_file=f"views/{cam.name}.exr"))
         if not quiet:
             print(f"\rcapture: view {i + 1}/{len(cams)} ({time.time() - t0:.0f} s)", end="", file=sys.stderr)
     if not quiet:
@@ -140,12 +141,11 @@ def run_capture(out_dir, *, seed=0, resolution=None, spp=64, lash_model="hair", 
     t["lash_model"] = lash_model
     t["look"] = {"skin_tone": list(look.skin_tone), "iris_colour": look.iris_colour}
     t["person"] = person.to_dict()
-    (out / "truth.json").write_text(json.dumps(t, separators=(",", ":")) + "\n")
-    cap = {"version": 1, "units": "mm", "seed": int(seed), "rig": r.name, "spp": int(spp), "lash_model": lash_model,
-           "exposure_scale": float(scale), "views": view_rows, "strands": "strands.json", "eye_mesh": "eye.obj",
-           "eye_registered": registered, "lights": r.lights, "light_target": r.target.tolist(),
-           "lashes": len(lashes)}
-    write_json(out / "capture.json", cap)
+    atomic_write_text(out / "truth.json", json.dumps(t, separators=(",", ":")) + "\n")
+    cap = Capture(root=out, views=view_rows, strands="strands.json", eye_mesh="eye.obj", eye_registered=registered,
+                  lights=r.lights, light_target=r.target.tolist(), exposure_scale=float(scale), lash_model=lash_model,
+                  look=dataclasses.asdict(look), rig=r.name, seed=int(seed), spp=int(spp), lashes=len(lashes))
+    cap.write()
     import shutil
 
     shutil.rmtree(out / ".work", ignore_errors=True)

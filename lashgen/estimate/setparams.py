@@ -1,7 +1,7 @@
 """Lash-set parameters from fitted lashes (section 4.3, 'Eyelash Set Parameter
 Estimation').
 
-Per eyelid, from the per-lash fit (``lashgen.fit.lashfit.LashFit``):
+Per eyelid, from the per-lash fit (``lashgen.estimate.lashfit.LashFit``):
 
 - density: a Gaussian kernel density estimate of the roots' u, bandwidth 7.5 % of the
   lid (u is normalised arc length: 0.075), reflected at both corners so no mass leaks out
@@ -31,7 +31,7 @@ import numpy as np
 from scipy.optimize import nnls
 from scipy.special import i0e, i1e, ndtr
 
-from lashgen.fit.lashfit import THETA, conservative_roll_sd
+from lashgen.estimate.lashfit import THETA, conservative_roll_sd
 from lashgen.model.params import (ANGLES, INDEX, LIDS, LashSetParams, LidParams, MEAN_LIMITS, PARAMS,
                                   STD_LIMITS)
 from lashgen.model.profiles import KNOTS, N_CONTROL, integral, inverse_cdf, segment_weights

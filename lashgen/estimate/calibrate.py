@@ -3,7 +3,7 @@ Parameters Calibration').
 
 The paper limits every parameter to twice the standard deviation around the mean of all
 the estimated lashes. From one parameter file per subject (each estimated by
-``lashgen.fit.setparams``) this module builds the prior in the format
+``lashgen.estimate.setparams``) this module builds the prior in the format
 ``lashgen.model.prior`` reads (``Prior``, ``load_prior``), whose ``ranges`` (mean +- 2 sd)
 bound the editor and truncate sampled values, and whose other fields drive
 ``Prior.random_person``.

@@ -1,4 +1,4 @@
-"""The per-lash fit report and reading it back (lashgen/fit/report.py)."""
+"""The per-lash fit report and reading it back (lashgen/estimate/report.py)."""
 
 import json
 
@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from lashgen.errors import LashgenError
-from lashgen.fit.lashfit import THETA, fit_strands
-from lashgen.fit.report import fit_from_report, read_fit_report, report_dict
+from lashgen.estimate.lashfit import THETA, fit_strands
+from lashgen.estimate.report import fit_from_report, read_fit_report, report_dict
 from lashgen.model import Strand, Strands
 
 

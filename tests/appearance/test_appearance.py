@@ -13,7 +13,7 @@ from lashgen.model import read_strands
 
 @pytest.fixture(scope="module")
 def capture(tmp_path_factory):
-    from lashgen.capture import run_capture
+    from lashgen.capture.run import run_capture
 
     d = tmp_path_factory.mktemp("cap")
     run_capture(d, seed=2, resolution=(160, 120), spp=4, lash_model="diffuse", views=["cam05", "cam06"],
@@ -43,7 +43,7 @@ def test_fit_writes_the_same_lashes_with_radius_and_colour(capture, tmp_path):
 def test_second_shots_give_the_photos_noise_floor(capture):
     """With a repeat shot per view the floor is the renderer's and the photos' noise in
     quadrature, and the residual is judged against it."""
-    from lashgen.fit.appearance import AppearanceSettings, fit_appearance, residual_floor
+    from lashgen.appearance.fit import AppearanceSettings, fit_appearance, residual_floor
 
     assert residual_floor(3.0, 4.0) == pytest.approx(5.0)
     rep = fit_appearance(capture, settings=AppearanceSettings(iterations=0, spp=2), quiet=True).report
@@ -56,7 +56,7 @@ def test_second_shots_give_the_photos_noise_floor(capture):
 
 
 def test_hair_model_and_true_backgrounds(capture, tmp_path):
-    from lashgen.fit.appearance import AppearanceSettings, fit_appearance
+    from lashgen.appearance.fit import AppearanceSettings, fit_appearance
 
     s = AppearanceSettings(model="hair", iterations=2, spp=4, edge_samples=10, background="true", views=["cam05"])
     r = fit_appearance(capture, settings=s, quiet=True)
@@ -80,7 +80,7 @@ def broken(capture, tmp_path, edit):
 
 
 def test_bad_captures_give_clear_errors(capture, tmp_path):
-    from lashgen.fit.appearance import AppearanceSettings, fit_appearance
+    from lashgen.appearance.fit import AppearanceSettings, fit_appearance
 
     s = AppearanceSettings(iterations=0, spp=2)
 
@@ -117,14 +117,14 @@ def test_bad_captures_give_clear_errors(capture, tmp_path):
 
 def test_opencv_extrinsics_alone_are_enough(capture, tmp_path):
     """A real capture may give only K and world_to_camera: the camera is rebuilt exactly."""
-    from lashgen.fit.views import load_views
+    from lashgen.capture import Capture
 
     def opencv_only(d, cap):
         for v in cap["views"]:
             del v["to_world"], v["fov"]
     d = broken(capture, tmp_path, opencv_only)
-    a, _ = load_views(capture)
-    b, _ = load_views(d)
+    a = Capture.read(capture).load_views()
+    b = Capture.read(d).load_views()
     pts = np.random.default_rng(0).normal(0, 5, (30, 3)) + [0, 2, 11]
     for va, vb in zip(a, b):
         assert np.allclose(va.camera.project(pts)[0], vb.camera.project(pts)[0], atol=1e-6)
@@ -133,7 +133,7 @@ def test_opencv_extrinsics_alone_are_enough(capture, tmp_path):
 def test_lash_shadows_darken_the_inpainted_hole_only():
     """inpainted * S / inpaint(S): outside the hole untouched; inside, a shadow the rim does
     not have darkens the fill by the shadow ratio."""
-    from lashgen.fit.appearance import lash_shadow_background
+    from lashgen.appearance.fit import lash_shadow_background
 
     h, w = 60, 80
     inpainted = np.full((h, w, 3), 0.6, np.float32)
@@ -151,7 +151,7 @@ def test_lash_shadows_darken_the_inpainted_hole_only():
 
 
 def test_light_off_the_photos_is_the_hair_models_default():
-    from lashgen.fit.appearance import AppearanceSettings
+    from lashgen.appearance.fit import AppearanceSettings
 
     assert AppearanceSettings(model="hair").photo_indirect is True
     assert AppearanceSettings(model="diffuse").photo_indirect is False
@@ -159,7 +159,7 @@ def test_light_off_the_photos_is_the_hair_models_default():
 
 
 def test_hair_colours_move_with_little_momentum():
-    from lashgen.fit.appearance import AppearanceSettings
+    from lashgen.appearance.fit import AppearanceSettings
 
     assert AppearanceSettings(model="hair").colour_beta1 == 0.5
     assert AppearanceSettings(model="diffuse").colour_beta1 == 0.9
@@ -170,7 +170,7 @@ def test_hair_colours_move_with_little_momentum():
 def _adam_on_a_one_sided_slope(beta1):
     """Adam (the fit's schedule: step 0.3 decaying 10x over 30 steps) on a loss that is 20x
     steeper below its minimum at 0 than above it, as a dark lash's loss in log melanin."""
-    from lashgen.fit.appearance import Adam
+    from lashgen.appearance.fit import Adam
 
     x, adam = np.array([-2.0]), Adam([(1,)], beta1=beta1)
     for it in range(30):
@@ -185,7 +185,7 @@ def test_little_momentum_does_not_overshoot_into_the_flat_side():
 
 
 def test_melanin_levels_pool_each_lid_and_keep_the_split_unique():
-    from lashgen.fit.appearance import MelaninLevels
+    from lashgen.appearance.fit import MelaninLevels
 
     lid = np.array([0, 0, 0, 1, 1])
     seen = np.array([True, True, False, True, True])

@@ -1,4 +1,4 @@
-"""The model-fitting CLI (lashgen/fit/commands.py), end to end through lashgen.cli.main:
+"""The model-fitting CLI (lashgen/estimate/commands.py), end to end through lashgen.cli.main:
 fit-model, calibrate, stats, transfer, resample, and bad input as one-line errors."""
 
 import json
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from lashgen.cli import main
-from lashgen.fit.report import read_fit_report
+from lashgen.estimate.report import read_fit_report
 from lashgen.model import load_params, load_prior, read_strands
 from lashgen.model.profiles import integral
 

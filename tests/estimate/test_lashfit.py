@@ -1,4 +1,4 @@
-"""Per-lash fit of the arc model (lashgen/fit/lashfit.py): closest points on arcs, the
+"""Per-lash fit of the arc model (lashgen/estimate/lashfit.py): closest points on arcs, the
 closed-form start, recovery of each lash's own parameters from clean and defective
 strands, appearance profiles and speed.
 
@@ -14,10 +14,10 @@ import pytest
 
 from lashgen.errors import LashgenError
 from lashgen.eye import Morphology, build_eye_region
-from lashgen.fit.lashfit import (along_lash_profiles, arc_noise, arc_yz, closest_arc_length, fit_lashes, fit_strands,
+from lashgen.estimate.lashfit import (along_lash_profiles, arc_noise, arc_yz, closest_arc_length, fit_lashes, fit_strands,
                                  initial_shape, model_frames, project_shape)
-from lashgen.fit.prepare import prepare_strands
-from lashgen.fit.synthetic import arc_points, defective_strands
+from lashgen.estimate.prepare import prepare_strands
+from lashgen.estimate.synthetic import arc_points, defective_strands
 from lashgen.model import Strands, sample_lashes
 from lashgen.model.lash import lash_curves
 

@@ -1,4 +1,4 @@
-"""Lash-set parameters from fitted lashes (lashgen/fit/setparams.py): the estimators on
+"""Lash-set parameters from fitted lashes (lashgen/estimate/setparams.py): the estimators on
 their own, and the round trip P -> sampled strands -> fit -> P'.
 
 Round-trip tolerances are tied to each control point's sampling error, computed from the
@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from lashgen.fit.lashfit import fit_lashes
-from lashgen.fit.prepare import prepare_strands
-from lashgen.fit.setparams import (a1_inverse, density_standard_errors, estimate_params, fit_density,
+from lashgen.estimate.lashfit import fit_lashes
+from lashgen.estimate.prepare import prepare_strands
+from lashgen.estimate.setparams import (a1_inverse, density_standard_errors, estimate_params, fit_density,
                                    gaussian_profiles, hat_basis, kde_density, profile_standard_errors,
                                    smoothed_density, truncated_sd_ratio, untruncate_sd, von_mises_profiles)
 from lashgen.model import Strands, default_prior, sample_lashes
@@ -215,7 +215,7 @@ def test_standard_errors_match_monte_carlo():
 def test_noisy_strands_do_not_widen_the_spreads(eye, params):
     """With 0.05 mm noise the fit's per-lash errors (roll: several degrees on barely
     curled lashes) would add to the spreads; estimate_params takes them off."""
-    from lashgen.fit.synthetic import defective_strands
+    from lashgen.estimate.synthetic import defective_strands
 
     corrected, naive = [], []
     for seed in range(3):

@@ -350,7 +350,7 @@ def fit_lashes(prepared, eye, *, iterations=30, tolerance=1e-6, gap_scale=GAP_SC
 
     Parameters
     ----------
-    prepared : PreparedStrands (``lashgen.fit.prepare.prepare_strands``)
+    prepared : PreparedStrands (``lashgen.estimate.prepare.prepare_strands``)
     eye : EyeRegion the strands grew on
     iterations : int >= 0, Levenberg-Marquardt iterations at most (0: the closed-form start)
     tolerance : float, a lash stops when its cost drops by less than this fraction
@@ -574,7 +574,7 @@ def fit_strands(strands, eye, *, samples=24, max_gap=2.0, lids="auto", iteration
     Raises LashgenError when there is nothing to fit: an empty set, or every strand
     skipped (the reasons are in the message)."""
     from lashgen.errors import LashgenError
-    from lashgen.fit.prepare import prepare_strands
+    from lashgen.estimate.prepare import prepare_strands
 
     prepared = prepare_strands(strands, eye, samples=samples, max_gap=max_gap, lids=lids, source=source)
     if len(prepared) == 0:

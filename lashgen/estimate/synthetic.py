@@ -9,7 +9,7 @@ the tip, whose remaining length is then the truth.
 
 import numpy as np
 
-from lashgen.fit.lashfit import arc_yz
+from lashgen.estimate.lashfit import arc_yz
 from lashgen.model.lash import root_rotation
 from lashgen.model.profiles import segment_weights
 from lashgen.model.strands import EYELIDS, Strand, Strands

@@ -22,7 +22,7 @@ JSON (version 1):
 import numpy as np
 
 from lashgen.errors import LashgenError
-from lashgen.fit.lashfit import THETA, LashFit
+from lashgen.estimate.lashfit import THETA, LashFit
 from lashgen.model.params import LIDS
 
 KIND = "lashgen-fit-report"

@@ -55,7 +55,7 @@ def _prior(path):
 
 def _fit_file(path, eye, args):
     """Fit the strands of one file: (LashFit, seconds)."""
-    from lashgen.fit.lashfit import fit_strands
+    from lashgen.estimate.lashfit import fit_strands
     from lashgen.model import read_strands
 
     strands = read_strands(path)
@@ -66,7 +66,7 @@ def _fit_file(path, eye, args):
 
 
 def _estimate(fit, args, prior):
-    from lashgen.fit.setparams import estimate_params
+    from lashgen.estimate.setparams import estimate_params
 
     t = time.perf_counter()
     params, rep = estimate_params(fit, fallback=prior.default_params(), prior=prior, min_lashes=args.min_lashes)
@@ -117,7 +117,7 @@ def cmd_fit_model(args):
     """Fit every strand, estimate the set parameters, write them and the report."""
     from lashgen.eye import load_eye
     from lashgen.fileio import write_json
-    from lashgen.fit.report import report_dict
+    from lashgen.estimate.report import report_dict
     from lashgen.model import save_params
 
     _check_fit_options(args)
@@ -145,8 +145,8 @@ def cmd_fit_model(args):
 def cmd_calibrate(args):
     """Population prior from one parameter set per subject."""
     from lashgen.fileio import atomic_write_text, pretty_json
-    from lashgen.fit.calibrate import calibrate, summary
-    from lashgen.fit.report import read_fit_report
+    from lashgen.estimate.calibrate import calibrate, summary
+    from lashgen.estimate.report import read_fit_report
     from lashgen.model import load_params
 
     params = [load_params(p) for p in args.params or []]
@@ -178,8 +178,8 @@ def cmd_calibrate(args):
 def cmd_stats(args):
     """Figure-19 style plots and a CSV of the per-lash values."""
     from lashgen.fileio import atomic_write_text
-    from lashgen.fit.report import read_fit_report
-    from lashgen.fit.stats import csv_text, figure, save_figure
+    from lashgen.estimate.report import read_fit_report
+    from lashgen.estimate.stats import csv_text, figure, save_figure
 
     fits, paths = [], []
     if args.strands:
@@ -209,7 +209,7 @@ def cmd_stats(args):
 def cmd_transfer(args):
     """Fit on one eye, regenerate on another: the same lashes, or a new sample."""
     from lashgen.eye import load_eye
-    from lashgen.fit.transfer import resample_sets, transfer_lashes
+    from lashgen.estimate.transfer import resample_sets, transfer_lashes
     from lashgen.model import save_params
 
     _check_fit_options(args)
@@ -235,7 +235,7 @@ def cmd_transfer(args):
 def cmd_resample(args):
     """Estimate the set parameters of strands and draw new sets with several seeds."""
     from lashgen.eye import load_eye
-    from lashgen.fit.transfer import resample_sets
+    from lashgen.estimate.transfer import resample_sets
     from lashgen.model import save_params
 
     _check_fit_options(args)

@@ -1,9 +1,9 @@
 """Synthetic defective strands used by the tests and the benchmark
-(lashgen/fit/synthetic.py)."""
+(lashgen/estimate/synthetic.py)."""
 
 import numpy as np
 
-from lashgen.fit.synthetic import arc_points, defective_strands
+from lashgen.estimate.synthetic import arc_points, defective_strands
 
 
 def test_clean_strands_are_the_model_lashes(lashes):

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from lashgen.fit.appearance import darkest_views_albedo
+from lashgen.appearance.fit import darkest_views_albedo
 
 
 def test_darkest_views_drop_highlights_and_average_noise():

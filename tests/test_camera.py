@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lashgen.render.camera import Camera, look_at
+from lashgen.camera import Camera, look_at
 
 
 def test_intrinsics_and_extrinsics_reproduce_project():

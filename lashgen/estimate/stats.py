@@ -15,7 +15,7 @@ import io
 
 import numpy as np
 
-from lashgen.fit.setparams import BANDWIDTH, kde_density
+from lashgen.estimate.setparams import BANDWIDTH, kde_density
 from lashgen.model.params import LIDS, UNITS
 
 LID_COLOURS = {"upper": "tab:blue", "lower": "tab:red"}

@@ -1,10 +1,10 @@
-"""Population prior from many subjects (lashgen/fit/calibrate.py)."""
+"""Population prior from many subjects (lashgen/estimate/calibrate.py)."""
 
 import numpy as np
 import pytest
 
 from lashgen.errors import LashgenError
-from lashgen.fit.calibrate import calibrate, summary
+from lashgen.estimate.calibrate import calibrate, summary
 from lashgen.model import Prior, default_params, default_prior, load_prior
 from lashgen.model.params import INDEX, LIDS
 

@@ -1,12 +1,12 @@
-"""Transfer of fitted lashes to another eye and resampling (lashgen/fit/transfer.py)."""
+"""Transfer of fitted lashes to another eye and resampling (lashgen/estimate/transfer.py)."""
 
 import numpy as np
 import pytest
 
 from lashgen.eye import Morphology, build_eye_region
-from lashgen.fit.lashfit import fit_strands
-from lashgen.fit.setparams import estimate_params
-from lashgen.fit.transfer import lashes_from_fit, resample_sets, transfer_lashes
+from lashgen.estimate.lashfit import fit_strands
+from lashgen.estimate.setparams import estimate_params
+from lashgen.estimate.transfer import lashes_from_fit, resample_sets, transfer_lashes
 from lashgen.model import Strands, sample_lashes
 from lashgen.model.profiles import integral
 
