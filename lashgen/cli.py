@@ -165,17 +165,8 @@ def cmd_capture(args):
     return 0
 
 
-def _pheomelanin_ratio(text):
-    if text == "free":
-        return None
-    try:
-        return float(text)
-    except ValueError:
-        raise LashgenError(f"--pheomelanin-ratio: {text!r} is neither a number nor 'free'") from None
-
-
 def cmd_fit_appearance(args):
-    from lashgen.appearance.fit import AppearanceSettings, fit_appearance, write_result
+    from lashgen.appearance.fit import AppearanceSettings, fit_appearance, parse_pheomelanin_ratio, write_result
 
     settings = AppearanceSettings(model=args.model, iterations=args.iterations, spp=args.spp, views=args.views,
                                   views_per_iteration=args.views_per_iteration,
@@ -183,7 +174,7 @@ def cmd_fit_appearance(args):
                                   edge_samples=args.edge_samples, background=args.background, seed=args.seed,
                                   pixel_fraction=args.pixel_fraction, shadows=not args.no_shadows,
                                   shadow_updates=args.shadow_updates,
-                                  pheomelanin_ratio=_pheomelanin_ratio(args.pheomelanin_ratio))
+                                  pheomelanin_ratio=parse_pheomelanin_ratio(args.pheomelanin_ratio))
     strands = args.strands or str(Path(args.capture) / "strands.json")
     result = fit_appearance(args.capture, strands_path=strands, settings=settings, quiet=args.quiet)
     report = write_result(result, strands, args.out, report_path=args.report)

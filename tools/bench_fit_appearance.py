@@ -85,7 +85,7 @@ def main():
         print(f"capture rendered in {time.time() - t:.0f} s")
         args.capture = args.make
         res = None
-    from lashgen.cli import _pheomelanin_ratio
+    from lashgen.appearance.fit import parse_pheomelanin_ratio
     from lashgen.appearance.fit import AppearanceSettings, fit_appearance
 
     s = AppearanceSettings(model=args.model, iterations=args.iterations, spp=args.spp, views=args.views,
@@ -95,7 +95,7 @@ def main():
                            shadow_updates=args.shadow_updates, shadow_spp=args.shadow_spp,
                            melanin_levels=not args.no_levels, colour_beta1=args.colour_beta1,
                            photo_indirect={"auto": None, "photo": True, "grey": False}[args.indirect],
-                           pheomelanin_ratio=_pheomelanin_ratio(args.pheomelanin_ratio))
+                           pheomelanin_ratio=parse_pheomelanin_ratio(args.pheomelanin_ratio))
     result = fit_appearance(args.capture, settings=s)
     truth = json.loads((Path(args.capture) / "truth.json").read_text())
     out = score(result, truth)

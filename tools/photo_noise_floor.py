@@ -20,7 +20,7 @@ import numpy as np
 def main():
     from lashgen.capture.run import capture_individual, capture_look, write_repeats
     from lashgen.fileio import write_json
-    from lashgen.appearance.fit import AppearanceSettings, _strand_points, fit_pixel_mask
+    from lashgen.appearance.fit import AppearanceSettings, strand_points, fit_pixel_mask
     from lashgen.model import read_strands
     from lashgen.render.backend import mitsuba
     from lashgen.image import read_exr
@@ -39,7 +39,7 @@ def main():
     write_repeats(mi, scene, cj["views"], spp=cj["spp"], seed=cj["seed"], scale=cj["exposure_scale"], out=cap,
                   quiet=False)
     write_json(cap / "capture.json", cj)
-    points = _strand_points(read_strands(cap / "strands.json"), "strands.json")
+    points = strand_points(read_strands(cap / "strands.json"), "strands.json")
     floors = {}
     for cam, row in zip(cams, cj["views"]):
         photo = read_exr(cap / row["image_linear"])["RGB"]

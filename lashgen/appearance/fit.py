@@ -136,7 +136,7 @@ def resample_polyline(points, m):
     return np.stack([np.interp(t, s, points[:, i]) for i in range(3)], axis=1)
 
 
-def _strand_points(strands, source):
+def strand_points(strands, source):
     pts = []
     for i, s in enumerate(strands.lashes):
         p = np.asarray(s.points, dtype=np.float64)
@@ -146,6 +146,16 @@ def _strand_points(strands, source):
     if not pts:
         raise LashgenError(f"{source}: holds no lashes")
     return np.stack(pts)
+
+
+def parse_pheomelanin_ratio(text):
+    """--pheomelanin-ratio: a number, or 'free' (None: pheomelanin fitted on its own)."""
+    if text == "free":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise LashgenError(f"--pheomelanin-ratio: {text!r} is neither a number nor 'free'") from None
 
 
 class Adam:
@@ -204,7 +214,7 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
         views = [v.resized(*s.resolution) for v in views]
     strands_path = Path(strands_path) if strands_path else cap.path(cap.strands or "strands.json")
     strands = read_strands(strands_path)
-    points = _strand_points(strands, strands_path)
+    points = strand_points(strands, strands_path)
     seen = strands_in_views(points, views)
     if not seen.any():
         raise LashgenError(f"{strands_path}: no lash is inside any view (wrong strands file, units or cameras?)")
@@ -547,7 +557,7 @@ def _build_fit_scene(mi, cap_dir, cap, views, lashes, radius, colour, s):
     import tempfile
 
     from lashgen.render.curves import curve_file_text
-    from lashgen.render.scene import SceneInfo, light_dicts, sensor_dict, _bitmap
+    from lashgen.render.scene import SceneInfo, light_dicts, sensor_dict, bitmap_texture
 
     work = tempfile.mkdtemp(prefix="lashgen-fit-")
     scene = {"type": "scene", "integrator": {"type": "path", "max_depth": int(s.max_depth)}}
@@ -573,7 +583,7 @@ def _build_fit_scene(mi, cap_dir, cap, views, lashes, radius, colour, s):
     with open(path, "w") as f:
         f.write(curve_file_text(ctrl))
     rows = _rows(lashes, colour, s.model, 0, info)
-    tex = _bitmap(mi, np.repeat(rows[:, None, :], 2, axis=1), raw=True, nearest=True, wrap="clamp")
+    tex = bitmap_texture(mi, np.repeat(rows[:, None, :], 2, axis=1), raw=True, nearest=True, wrap="clamp")
     if s.model == "hair":
         bsdf = {"type": "hair", "sigma_a": tex, "longitudinal_roughness": 0.25, "azimuthal_roughness": 0.3,
                 "scale_tilt": 2.0}

@@ -27,7 +27,7 @@ Only the pixels near the lashes are rendered (``SparseView``).
 import numpy as np
 
 from lashgen.render.behind import step_past_lashes
-from lashgen.render.curves import _interpolation_matrix
+from lashgen.render.curves import bspline_interpolation_matrix
 from lashgen.model.profiles import N_CONTROL, segment_weights
 from lashgen.model.prior import EUMELANIN_SIGMA_A, PHEOMELANIN_SIGMA_A
 
@@ -55,7 +55,7 @@ class FitLashes:
     def __init__(self, points):
         self.points = np.asarray(points, dtype=np.float64)
         self.n, self.m = self.points.shape[:2]
-        self.to_ctrl = _interpolation_matrix(self.m)  # (M + 2, M): points -> B-spline control points
+        self.to_ctrl = bspline_interpolation_matrix(self.m)  # (M + 2, M): points -> B-spline control points
         self.ctrl_xyz = np.einsum("km,nmd->nkd", self.to_ctrl, self.points)
         self.ctrl_w = self.to_ctrl @ profile_matrix(np.linspace(0, 1, self.m))  # (M + 2, 6)
         self.seg_w = profile_matrix((np.arange(self.m - 1) + 0.5) / (self.m - 1))  # (M - 1, 6)
@@ -116,9 +116,9 @@ class SparseView:
         self.ctx = mi.BSDFContext()
         h, w = self.background_full.shape[:2]
         self._bg = [mi.Float(np.ascontiguousarray(self.background_full[..., c].ravel())) for c in range(3)]
-        from lashgen.render.labels import _shape_id
+        from lashgen.render.labels import shape_id
 
-        self._lash_id = _shape_id(mi, info.lash_shape)
+        self._lash_id = shape_id(mi, info.lash_shape)
         self._real_segments = info.lash_count * info.segments_per_lash
         self.photo_indirect = bool(photo_indirect)
         self._w2c = [[float(x) for x in row] for row in camera.world_to_camera()]

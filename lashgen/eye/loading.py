@@ -25,7 +25,7 @@ import numpy as np
 from lashgen.errors import LashgenError
 from lashgen.eye.implantation import ImplantationArea
 from lashgen.eye.morphology import Morphology
-from lashgen.eye.region import EyeRegion, Mesh, _globe_meshes, build_eye_region, default_eye, LIDS
+from lashgen.eye.region import EyeRegion, Mesh, globe_meshes, build_eye_region, default_eye, LIDS
 from lashgen.fileio import read_json
 
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
@@ -131,7 +131,7 @@ def load_registered_eye(annotation_path, *, mesh_path=None):
         mat = np.eye(4)
         mat[:3, :3] = rot * (radius / m.eyeball_radius)
         mat[:3, 3] = center
-        for name, mesh in _globe_meshes(m, 2).items():
+        for name, mesh in globe_meshes(m, 2).items():
             meshes[name] = mesh.transformed(mat)
     return EyeRegion(meshes=meshes, implantation=areas, eyeball_center=center, eyeball_radius=radius,
                      morphology=None, source=str(mesh_path))

@@ -378,7 +378,7 @@ def _disk(r0, r1, z, n_r, n_phi, *, facing=1.0, cone=0.0):
     return verts, faces, uv
 
 
-def _globe_meshes(m, detail):
+def globe_meshes(m, detail):
     r = m.eyeball_radius
     rho = m.iris_radius + 0.25  # limbus
     z_limbus = np.sqrt(r ** 2 - rho ** 2)
@@ -428,7 +428,7 @@ def build_eye_region(morphology=None, *, detail=2):
     if detail < 1:
         raise ValueError(f"detail must be >= 1, got {detail}")
     n_u, n_v, n_rings = 64 * detail, 6, 28 * detail
-    meshes = _globe_meshes(m, detail)
+    meshes = globe_meshes(m, detail)
     meshes["conjunctiva"] = _conjunctiva_mesh(m, 40 * detail, 10)
     implantation, skin_parts, landmarks, skin_ids = {}, [], {}, {}
     offset = 0

@@ -10,7 +10,7 @@ _REGISTERED = set()
 
 def step_past_lashes(mi, scene, ray, lash_id, max_skips=8, active=True):
     """A copy of ``ray`` whose origin is moved past up to ``max_skips`` lash hits (the lash
-    shape's id as from ``labels._shape_id``): it then starts at the first other surface."""
+    shape's id as from ``labels.shape_id``): it then starts at the first other surface."""
     import drjit as dr
 
     ray = mi.Ray3f(ray)
@@ -50,10 +50,10 @@ def render_behind_lashes(mi, scene, info, camera=None, *, sensor_index=0, spp=64
 
     Rendered by ``mi.render`` with the sensor's own film and filter, so it matches a plain
     render of the same scene wherever no lash is in the way (about 1.8x its time)."""
-    from lashgen.render.labels import _shape_id
+    from lashgen.render.labels import shape_id
 
     if info.lash_shape is None:
         return np.asarray(mi.render(scene, sensor=sensor_index, spp=spp, seed=seed), dtype=np.float32)
-    integrator = _behind_integrator(mi, _shape_id(mi, info.lash_shape), max_depth, max_skips)
+    integrator = _behind_integrator(mi, shape_id(mi, info.lash_shape), max_depth, max_skips)
     return np.asarray(mi.render(scene, sensor=sensor_index, spp=spp, seed=seed, integrator=integrator),
                       dtype=np.float32)

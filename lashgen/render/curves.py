@@ -13,7 +13,7 @@ import numpy as np
 
 
 @lru_cache(maxsize=16)
-def _interpolation_matrix(m):
+def bspline_interpolation_matrix(m):
     """(m + 2, m) matrix C = A P mapping m polyline points to B-spline control points."""
     a = np.zeros((m + 2, m + 2))
     a[0, :3] = [1.0, -2.0, 1.0]  # c0 - 2 c1 + c2 = 0
@@ -39,7 +39,7 @@ def control_points(points, radii, *, min_radius=1e-4):
     """
     points = np.asarray(points, dtype=np.float64)
     radii = np.asarray(radii, dtype=np.float64)
-    mat = _interpolation_matrix(points.shape[1])
+    mat = bspline_interpolation_matrix(points.shape[1])
     c = np.einsum("km,nmd->nkd", mat, np.concatenate([points, radii[..., None]], axis=-1))
     c[..., 3] = np.maximum(c[..., 3], min_radius)
     return c

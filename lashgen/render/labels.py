@@ -26,7 +26,7 @@ class Labels:
     depth: np.ndarray      # (h, w) float32, mm
 
 
-def _shape_id(mi, shape):
+def shape_id(mi, shape):
     import drjit as dr
 
     return int(np.asarray(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape)))[0])
@@ -42,7 +42,7 @@ def _cast(mi, scene, sensor, camera, info, pixels, k, seed, stream):
     w, h = camera.width, camera.height
     k2 = k * k
     n = len(pixels)
-    lash_id = _shape_id(mi, info.lash_shape) if info.lash_shape is not None else 0xFFFFFFFF
+    lash_id = shape_id(mi, info.lash_shape) if info.lash_shape is not None else 0xFFFFFFFF
     n_lash_segments = info.lash_count * info.segments_per_lash
     idx = dr.arange(mi.UInt32, n * k2)
     local = idx // k2
@@ -132,7 +132,7 @@ def point_visibility(mi, scene, info, camera, points, *, tolerance=0.05):
     d = pts - origin
     dist = np.linalg.norm(d, axis=1)
     d = d / np.maximum(dist[:, None], 1e-12)
-    lash_id = _shape_id(mi, info.lash_shape) if info.lash_shape is not None else -1
+    lash_id = shape_id(mi, info.lash_shape) if info.lash_shape is not None else -1
     blocked = np.zeros(len(pts), bool)
     start = np.broadcast_to(origin, pts.shape).astype(np.float64).copy()
     remaining = dist.copy()

@@ -86,7 +86,7 @@ def _conjunctiva_bank(variant):
     return textures.conjunctiva_texture(np.random.default_rng([7004, variant]))
 
 
-def _bitmap(mi, array, *, raw=False, nearest=False, wrap="repeat"):
+def bitmap_texture(mi, array, *, raw=False, nearest=False, wrap="repeat"):
     d = {"type": "bitmap", "bitmap": mi.Bitmap(np.ascontiguousarray(array, dtype=np.float32)),
          "wrap_mode": wrap}
     if raw:
@@ -101,20 +101,20 @@ def material_dicts(mi, look):
     v = int(look.texture_variant) % TEXTURE_BANK
     mod, rough, height = _skin_bank(v)
     tone = np.asarray(look.skin_tone, dtype=np.float32)
-    skin = {"type": "principled", "base_color": _bitmap(mi, np.clip(mod * tone, 0, 1)),
-            "roughness": _bitmap(mi, np.clip(rough * look.skin_roughness, 0.05, 1.0), raw=True),
+    skin = {"type": "principled", "base_color": bitmap_texture(mi, np.clip(mod * tone, 0, 1)),
+            "roughness": bitmap_texture(mi, np.clip(rough * look.skin_roughness, 0.05, 1.0), raw=True),
             "specular": 0.35, "sheen": 0.2}
-    skin = {"type": "bumpmap", "arbitrary": _bitmap(mi, height, raw=True), "scale": 0.015, "bsdf": skin}
+    skin = {"type": "bumpmap", "arbitrary": bitmap_texture(mi, height, raw=True), "scale": 0.015, "bsdf": skin}
     sclera = _sclera_bank(v).copy()
     if look.sclera_redness != 0.3:  # re-tint the veins: pull red towards white or deeper red
         sclera[..., 1:] *= (1.0 - 0.15 * (look.sclera_redness - 0.3))
     return {
         "skin": skin,
-        "sclera": {"type": "principled", "base_color": _bitmap(mi, np.clip(sclera, 0, 1)), "roughness": 0.25,
+        "sclera": {"type": "principled", "base_color": bitmap_texture(mi, np.clip(sclera, 0, 1)), "roughness": 0.25,
                    "specular": 0.5, "clearcoat": 1.0, "clearcoat_gloss": 0.95},
-        "conjunctiva": {"type": "principled", "base_color": _bitmap(mi, _conjunctiva_bank(v)), "roughness": 0.3,
+        "conjunctiva": {"type": "principled", "base_color": bitmap_texture(mi, _conjunctiva_bank(v)), "roughness": 0.3,
                         "clearcoat": 1.0, "clearcoat_gloss": 0.9},
-        "iris": {"type": "principled", "base_color": _bitmap(mi, _iris_bank(look.iris_colour, v)),
+        "iris": {"type": "principled", "base_color": bitmap_texture(mi, _iris_bank(look.iris_colour, v)),
                  "roughness": 0.6, "specular": 0.3},
         "pupil": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.004, 0.004, 0.004]}},
         # a slightly rough dielectric: light sources reflected in the cornea (catchlights)
@@ -159,7 +159,7 @@ def lash_segment_colours(lashes, look, samples=LASH_SAMPLES):
 
 def lash_bsdf(mi, look, rows):
     """BSDF dict of the lash curve shape; ``rows`` (S, 3) per-segment colours."""
-    tex = _bitmap(mi, np.repeat(rows[:, None, :], 2, axis=1), raw=True, nearest=True, wrap="clamp")
+    tex = bitmap_texture(mi, np.repeat(rows[:, None, :], 2, axis=1), raw=True, nearest=True, wrap="clamp")
     if look.lash_model == "hair":
         return {"type": "hair", "sigma_a": tex, "longitudinal_roughness": look.lash_longitudinal_roughness,
                 "azimuthal_roughness": look.lash_azimuthal_roughness, "scale_tilt": 2.0}

@@ -55,7 +55,7 @@ def fd_setup(tmp_path_factory):
     views = capj.load_views()
     cam = views[0].camera
     cam.aperture_radius = 12.0  # a few pixels of defocus blur across the lashes' depth range
-    pts = A._strand_points(read_strands(cap / "strands.json"), "strands")[::10][:20]
+    pts = A.strand_points(read_strands(cap / "strands.json"), "strands")[::10][:20]
     lashes = FitLashes(pts)
     s = A.AppearanceSettings(model="diffuse")
     r = np.full((lashes.n, 6), 0.03)
