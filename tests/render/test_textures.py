@@ -1,0 +1,99 @@
+"""Procedural textures (lashgen/render/textures.py): noise statistics, determinism from the
+rng, skin tones, and the colour each texture is meant to have."""
+
+import numpy as np
+import pytest
+
+from lashgen.image import luminance
+from lashgen.render import textures as T
+
+
+def test_textures_depend_only_on_the_rng():
+    for make in (lambda r: T.iris_texture(r, "green", size=(32, 128)), lambda r: T.sclera_texture(r, size=(32, 128)),
+                 lambda r: T.skin_textures(r, np.array([0.4, 0.3, 0.2], np.float32), size=64)[0],
+                 lambda r: T.conjunctiva_texture(r, size=(16, 64))):
+        a, b, c = make(np.random.default_rng(4)), make(np.random.default_rng(4)), make(np.random.default_rng(5))
+        assert np.array_equal(a, b) and not np.array_equal(a, c)
+        assert a.dtype == np.float32 and a.min() >= 0 and a.max() <= 1
+
+
+def test_fbm_has_zero_mean_and_unit_sd_and_is_smooth():
+    x = np.stack([T.fbm(np.random.default_rng([1, i]), (128, 128), 4) for i in range(16)])
+    means = x.mean(axis=(1, 2))  # one field's mean varies (a few large cells): test the ensemble
+    assert abs(means.mean()) < 4 * means.std() / np.sqrt(len(means))
+    assert x.std() == pytest.approx(1.0, rel=0.1)  # "about unit standard deviation"
+    # smooth: neighbouring pixels differ far less than the field's spread
+    assert np.abs(np.diff(x, axis=2)).mean() < 0.15 * x.std()
+    v = T.value_noise(np.random.default_rng(2), (64, 96), (4, 6))
+    assert v.shape == (64, 96) and np.abs(v).max() < 1.5  # bicubic overshoot of a [-1, 1] grid
+
+
+def noise_seam(x):
+    """Mean |step| across the u = 0 / u = 1 seam over the mean |step| between columns."""
+    return np.abs(x[:, 0] - x[:, -1]).mean() / np.abs(np.diff(x, axis=1)).mean()
+
+
+@pytest.mark.xfail(strict=True, reason="known defect: periodic_x leaves a seam at u = 0 (the bicubic resize "
+                                       "replicates the grid's left border instead of wrapping it; measured "
+                                       "seam step 1.9x a typical step in the iris, 2.6x in the sclera)")
+def test_periodic_noise_has_no_seam_at_u_0():
+    assert noise_seam(T.value_noise(np.random.default_rng(3), (64, 128), (4, 8), periodic_x=True)) < 1.2
+    assert noise_seam(T.iris_texture(np.random.default_rng(2), "blue")) < 1.2
+    assert noise_seam(T.sclera_texture(np.random.default_rng(3))) < 1.2
+
+
+def test_skin_tones_run_from_light_to_dark_through_the_table():
+    assert np.allclose(T.skin_tone(0.0), T.SKIN_TONES[0]) and np.allclose(T.skin_tone(1.0), T.SKIN_TONES[-1])
+    assert np.allclose(T.skin_tone(0.1), 0.5 * (T.SKIN_TONES[0] + T.SKIN_TONES[1]))  # linear between entries
+    tones = np.array([T.skin_tone(t) for t in np.linspace(0, 1, 21)])
+    assert (np.diff(luminance(tones)) < 0).all()  # darker and darker
+    assert (tones[:, 0] > tones[:, 1]).all() and (tones[:, 1] > tones[:, 2]).all()  # red dominates
+    assert np.allclose(T.skin_tone(-1), T.SKIN_TONES[0]) and np.allclose(T.skin_tone(3), T.SKIN_TONES[-1])
+
+
+def test_skin_maps_keep_the_tone_and_the_documented_ranges():
+    tone = np.array([0.45, 0.28, 0.20], np.float32)
+    albedo, rough, height = T.skin_textures(np.random.default_rng(6), tone, size=256)
+    assert albedo.shape == (256, 256, 3) and rough.shape == height.shape == (256, 256)
+    # the modulations are a few per cent around the tone (pores, freckles, wrinkles darken it)
+    assert np.allclose(albedo.reshape(-1, 3).mean(axis=0), tone, rtol=0.05)
+    assert np.allclose(np.median(albedo.reshape(-1, 3), axis=0), tone, rtol=0.05)
+    assert rough.min() >= 0.28 and rough.max() <= 0.65 and 0.4 < rough.mean() < 0.5
+    margin = np.zeros((256, 256), np.float32)
+    margin[:, :128] = 1.0  # thin, redder skin at the lid margin
+    red, _, _ = T.skin_textures(np.random.default_rng(6), tone, size=256, margin_mask=margin)
+    ratio = red[:, :128].reshape(-1, 3).mean(axis=0) / albedo[:, :128].reshape(-1, 3).mean(axis=0)
+    assert np.allclose(ratio, [1.05, 0.80, 0.80], rtol=0.01)
+    assert np.array_equal(red[:, 128:], albedo[:, 128:])
+
+
+@pytest.mark.parametrize("colour", sorted(T.IRIS_COLOURS))
+def test_iris_has_its_colour_a_dark_pupil_ring_and_a_limbal_ring(colour):
+    iris = T.iris_texture(np.random.default_rng(7), colour, size=(128, 256))
+    base, hi = (np.array(c) for c in T.IRIS_COLOURS[colour])
+    mean = iris[20:100].reshape(-1, 3).mean(axis=0)
+    # between the stroma base and its fibre highlights, channel by channel (hue kept)
+    assert (mean > 0.8 * base).all() and (mean < 1.5 * hi).all()
+    assert np.argmax(mean) == np.argmax(hi)
+    lum = luminance(iris).mean(axis=1)  # by radius, pupil (v = 0) to limbus (v = 1)
+    assert lum[0] < 0.3 * lum[40:80].mean() and lum[-1] < 0.5 * lum[40:80].mean()
+
+
+def test_sclera_is_bright_near_the_limbus_and_yellows_towards_the_back():
+    s = T.sclera_texture(np.random.default_rng(8), size=(128, 256), vein_density=0.0)
+    front, back = s[:10].reshape(-1, 3).mean(axis=0), s[-10:].reshape(-1, 3).mean(axis=0)
+    assert luminance(front) > 0.55 and (front > 0.5).all()
+    assert back[2] / back[0] < front[2] / front[0]  # less blue at the back: yellowing
+    # veins (drawn after the base from the same rng) darken green and blue far more than red
+    veined = T.sclera_texture(np.random.default_rng(8), size=(128, 256), vein_density=2.0)
+    vessel = (s[..., 1] - veined[..., 1]) > 0.1
+    assert vessel.mean() > 0.002 and np.allclose(veined[~vessel & (np.abs(veined - s).max(-1) == 0)],
+                                                  s[~vessel & (np.abs(veined - s).max(-1) == 0)])
+    drop = (s - veined)[vessel].mean(axis=0)
+    assert drop[1] > 3 * drop[0] and drop[2] > 3 * drop[0]
+
+
+def test_conjunctiva_is_pink_at_the_inner_corner():
+    c = T.conjunctiva_texture(np.random.default_rng(9))
+    inner, outer = c[:, :4].reshape(-1, 3).mean(axis=0), c[:, -20:].reshape(-1, 3).mean(axis=0)
+    assert inner[0] / inner[1] > 2.0 and outer[0] / outer[1] < 1.4
