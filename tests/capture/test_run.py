@@ -3,7 +3,10 @@
 import json
 
 import numpy as np
+import pytest
+from scipy.ndimage import binary_dilation
 
+from lashgen.capture import Capture
 from lashgen.cli import main
 from lashgen.eye import load_eye
 from lashgen.model import read_strands
@@ -40,3 +43,64 @@ def test_render_one_image_with_labels(tmp_path):
         assert (out / name).exists(), name
     meta = json.loads((out / "meta.json").read_text())
     assert len(meta["lashes"]) == 215  # the default person
+
+
+@pytest.fixture(scope="module")
+def sharp_capture(tmp_path_factory):
+    """Two views at 640x480 (lashes ~1 px wide), 16 spp, with their lash-free backgrounds."""
+    out = tmp_path_factory.mktemp("truth") / "cap"
+    assert main(["capture", "--out", str(out), "--seed", "5", "--resolution", "640x480", "--spp", "16",
+                 "--views", "cam05", "cam06", "--lash-model", "diffuse", "--backgrounds"]) == 0
+    return out
+
+
+@pytest.mark.slow
+def test_capture_files_agree_with_their_truth(sharp_capture):
+    """The capture's files parsed with the capture reader and checked against truth.json:
+    OpenCV K [R|t] reproduce the cameras, the truth strands land on dark lash pixels of the
+    photos (and not elsewhere), and the truth's radii and parameters are the lashes'."""
+    out = sharp_capture
+    cap = Capture.read(out)
+    truth = read_strands(out / "truth.json")
+    geo = read_strands(out / "strands.json")
+    assert len(truth) == len(geo) == cap.lashes and cap.lash_model == "diffuse" and cap.spp == 16
+    pts = np.stack([s.points for s in truth.lashes])
+    assert np.allclose(pts, np.stack([s.points for s in geo.lashes]))
+    raw = json.loads(cap.file.read_text())
+    for view, row in zip(cap.load_views(), raw["views"]):
+        cam = view.camera
+        # OpenCV intrinsics and extrinsics reproduce Mitsuba's to_world projection
+        k, rt = np.asarray(row["K"]), np.asarray(row["world_to_camera"])
+        c = pts.reshape(-1, 3) @ rt[:, :3].T + rt[:, 3]
+        h = c @ k.T
+        uv, z = cam.project(pts.reshape(-1, 3))
+        assert np.allclose(h[:, :2] / h[:, 2:], uv, atol=1e-6) and np.allclose(c[:, 2], z)
+        assert np.allclose(np.asarray(row["to_world"])[:3, 3], cam.origin)
+        # the photo is darker than the lash-free background where truth lashes project (their
+        # in-focus middle third), and equal to it away from every lash
+        background = read_exr(out / "truth" / f"background_{view.name}.exr")["RGB"]
+        lum = view.image.mean(axis=2)
+        bg = background.mean(axis=2)
+        mid = pts[:, 5:11].reshape(-1, 3)
+        uv, z = cam.project(mid)
+        inside = (uv >= 0).all(axis=1) & (uv[:, 0] < cam.width) & (uv[:, 1] < cam.height) & (z > 0)
+        x, y = np.floor(uv[inside]).astype(int).T
+        ratio = lum[y, x] / bg[y, x]
+        assert inside.sum() > 500
+        assert np.median(ratio) < 0.8  # dark lashes over the skin and eye
+        lashes_px = np.zeros(lum.shape, bool)
+        all_uv, _ = cam.project(pts.reshape(-1, 3))
+        ok = (all_uv >= 0).all(axis=1) & (all_uv[:, 0] < cam.width) & (all_uv[:, 1] < cam.height)
+        ax, ay = np.floor(all_uv[ok]).astype(int).T
+        lashes_px[ay, ax] = True
+        far = ~binary_dilation(lashes_px, iterations=12) & (bg > 0.05)
+        assert far.sum() > 10000
+        assert np.median(lum[far] / bg[far]) == pytest.approx(1.0, abs=0.02)
+    # truth radii and parameters are the lashes' own: tapering, within the prior's thickness
+    # profiles, lengths the polylines' lengths
+    for s in truth.lashes:
+        assert (np.diff(s.radius) <= 1e-9).all() and 0.003 < s.radius[0] < 0.1
+        length = np.linalg.norm(np.diff(s.points, axis=0), axis=1).sum()
+        assert length == pytest.approx(s.params["length"], rel=0.01)
+    t = json.loads((out / "truth.json").read_text())
+    assert t["lash_model"] == "diffuse" and t["look"]["iris_colour"] == cap.look["iris_colour"]

@@ -28,48 +28,73 @@ def run(args, capsys):
     return code, out.err
 
 
-def test_fit_model_writes_params_and_report(work, capsys):
-    code, err = run(["fit-model", "--strands", work / "s0.json", "--out", work / "p0.json"], capsys)
+@pytest.fixture(scope="module")
+def fitted(work):
+    """fit-model on the JSON strands (s0) and on the PLY polylines (s1), once per module:
+    (exit code, stderr) of each."""
+    import contextlib
+    import io
+
+    runs = []
+    for args in (["fit-model", "--strands", work / "s0.json", "--out", work / "p0.json"],
+                 ["fit-model", "--strands", work / "s1.ply", "--out", work / "p1.json", "--report", work / "rep1.json"]):
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err):
+            code = main([str(a) for a in args])
+        runs.append((code, err.getvalue()))
+    return runs
+
+
+def test_fit_model_writes_params_and_report(work, fitted):
+    (code, err), (code1, err1) = fitted
     assert code == 0 and "215 of 215 strands fitted" in err
     assert "from the prior" not in err  # JSON strands carry radii and colours: nothing falls back
     params = load_params(work / "p0.json")
     assert integral(params.upper.density) == pytest.approx(150, abs=0.01)
     rep = json.loads((work / "p0.report.json").read_text())
     assert rep["summary"]["fitted"] == 215 and rep["set_params"]["upper"]["estimated"][0] == "density"
-    assert len(read_fit_report(work / "p0.report.json")) == 215
-    # PLY polylines: radii only -> colours from the prior, said on stderr
-    code, err = run(["fit-model", "--strands", work / "s1.ply", "--out", work / "p1.json",
-                     "--report", work / "rep1.json"], capsys)
-    assert code == 0 and (work / "rep1.json").exists()
-    assert "from the prior's average person" in err and "no per-point albedo" in err
+    fit = read_fit_report(work / "p0.report.json")
+    assert len(fit) == 215
+    # the report's lashes are the strands' lashes: lengths match the polylines' lengths
+    strands = read_strands(work / "s0.json")
+    lengths = np.array([np.linalg.norm(np.diff(s.points, axis=0), axis=1).sum() for s in strands.lashes])
+    assert np.allclose(fit.length, lengths[fit.index], rtol=0.01)
+    # PLY polylines: radii only -> colours from the prior, said on stderr; the report goes
+    # where --report says
+    assert code1 == 0 and "from the prior's average person" in err1 and "no per-point albedo" in err1
+    assert len(read_fit_report(work / "rep1.json")) == len(read_strands(work / "s1.ply"))
 
 
-def test_calibrate_from_params_strands_and_reports(work, capsys):
-    test_fit_model_writes_params_and_report(work, capsys)
+def test_calibrate_from_params_strands_and_reports(work, fitted, capsys):
     code, err = run(["calibrate", "--params", work / "p0.json", work / "p1.json", "--out", work / "prior.json"],
                     capsys)
     assert code == 0 and "2 subject(s)" in err
     prior = load_prior(work / "prior.json")
+    p0, p1 = load_params(work / "p0.json"), load_params(work / "p1.json")
     assert prior.subjects == 2
+    assert np.allclose(prior.profiles["upper"]["mean"], (p0.upper.mean + p1.upper.mean) / 2, rtol=1e-5, atol=1e-9)
     code, err = run(["calibrate", "--strands", work / "s0.json", work / "s1.ply", "--fits", work / "rep1.json",
                      "--out", work / "prior3.json"], capsys)
     assert code == 0 and load_prior(work / "prior3.json").subjects == 3
-    # the calibrated prior is usable by the other commands
+    # the calibrated prior is used by the other commands: its ranges bound the fitted profiles
     code, _ = run(["fit-model", "--strands", work / "s0.json", "--out", work / "pp.json", "--prior",
                    work / "prior.json"], capsys)
     assert code == 0
+    pp = load_params(work / "pp.json")
+    lo, hi = prior.ranges("upper")
+    assert (pp.upper.mean >= lo - 1e-6).all() and (pp.upper.mean <= hi + 1e-6).all()
 
 
-def test_stats_writes_figure_and_csv(work, capsys):
-    test_fit_model_writes_params_and_report(work, capsys)
+def test_stats_writes_figure_and_csv(work, fitted, capsys):
     code, err = run(["stats", "--fits", work / "p0.report.json", work / "rep1.json", "--out", work / "fig"], capsys)
     assert code == 0
-    for ext in ("png", "pdf", "csv"):
-        assert (work / f"fig.{ext}").stat().st_size > 1000
+    assert (work / "fig.png").read_bytes()[:4] == b"\x89PNG" and (work / "fig.pdf").read_bytes()[:4] == b"%PDF"
     lines = (work / "fig.csv").read_text().splitlines()
     n = sum(len(read_fit_report(work / r)) for r in ("p0.report.json", "rep1.json"))
     assert lines[0].startswith("subject,eyelid,u,v,length") and len(lines) == 1 + n
     assert lines[1].startswith("p0,")
+    first = read_fit_report(work / "p0.report.json")
+    assert float(lines[1].split(",")[4]) == pytest.approx(first.length[0], rel=1e-5)
 
 
 def test_transfer_and_resample(work, capsys):
@@ -82,13 +107,15 @@ def test_transfer_and_resample(work, capsys):
     assert np.sign(b.lashes[0].points[-1, 0] - b.lashes[0].points[0, 0]) != 0
     code, err = run(["transfer", "--strands", work / "s0.json", "--to-eye", work / "eyeB.json", "--out",
                      work / "t2.ply", "--mode", "sample", "--seed", "3", "--params-out", work / "tp.json"], capsys)
-    assert code == 0 and (work / "tp.json").exists() and len(read_strands(work / "t2.ply")) == 215
+    assert code == 0 and len(read_strands(work / "t2.ply")) == 215
+    sampled = load_params(work / "tp.json")  # the parameters the new lashes were drawn from
+    assert integral(sampled.upper.density) + integral(sampled.lower.density) == pytest.approx(215, abs=1)
     code, err = run(["resample", "--strands", work / "s0.json", "--seeds", "1", "2", "--out-dir", work / "rs",
                      "--format", "obj"], capsys)
     assert code == 0
     one, two = read_strands(work / "rs" / "s0_seed1.obj"), read_strands(work / "rs" / "s0_seed2.obj")
     assert len(one) == len(two) == 215 and not np.allclose(one.lashes[0].points, two.lashes[0].points)
-    assert (work / "rs" / "params.json").exists()
+    assert integral(load_params(work / "rs" / "params.json").upper.density) == pytest.approx(150, abs=0.01)
 
 
 def one_line_error(code, err):

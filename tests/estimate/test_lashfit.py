@@ -1,13 +1,11 @@
 """Per-lash fit of the arc model (lashgen/estimate/lashfit.py): closest points on arcs, the
 closed-form start, recovery of each lash's own parameters from clean and defective
-strands, appearance profiles and speed.
+strands and appearance profiles (speed: tools/bench_fit_model.py).
 
 Tolerances below are those measured by tools/bench_fit_model.py (docs/fit-model.md) with
 some margin; parameters are compared on lashes away from the lid corners (see
 conftest.interior), geometry on all.
 """
-
-import time
 
 import numpy as np
 import pytest
@@ -145,6 +143,7 @@ def test_noisy_strands(eye, lashes):
     # the residual is the noise (2 of 3 coordinates lie across the lash: 0.05 sqrt 2)
     assert np.median(fit.rms) == pytest.approx(0.05 * np.sqrt(2), rel=0.25)
     assert np.percentile(curve_rms(fit, lashes, eye), 95) < 0.06  # all lashes, corners too
+    assert fit.converged.mean() > 0.9
 
 
 @pytest.mark.parametrize("mode", ["cut", "shift"])
@@ -225,16 +224,6 @@ def test_every_strand_far_from_the_eye_is_one_clear_error(eye, lashes):
         fit_strands(st, eye, source="far.json")
     msg = str(err.value)
     assert msg.startswith("far.json: none of the 4 strands") and "\n" not in msg
-
-
-def test_speed_of_a_default_set(eye, lashes):
-    strands, _ = defective_strands(lashes, 1, noise=0.05)
-    t = time.perf_counter()
-    fit = fit_of(strands, eye)
-    dt = time.perf_counter() - t
-    assert len(fit) == len(lashes) > 200
-    assert dt < 1.0  # the issue's budget for ~215 strands; measured ~0.15 s on one core
-    assert fit.converged.mean() > 0.9
 
 
 def test_standard_errors_are_calibrated(eye, params):

@@ -10,12 +10,36 @@ from lashgen.model.prior import Prior, melanin_to_albedo
 from lashgen.model.profiles import integral
 
 
-def test_default_params_sit_inside_the_calibrated_ranges():
+def test_random_people_scatter_around_the_prior_by_its_subject_sd():
+    """A population of random people: each profile's mean over people is the prior's mean
+    (within 4 standard errors) and its sd across people is the prior's subject_sd
+    (measured 0.89-0.97 of it over these parameters: the range clamps the tails)."""
+    prior = default_prior()
+    people = [prior.random_person(np.random.default_rng([3, i])) for i in range(300)]
+    for lid in LIDS:
+        pr = prior.profiles[lid]
+        for name in ("length", "curvature", "yaw", "thickness"):
+            i = INDEX[name]
+            m = np.stack([p.lid(lid).mean[i] for p in people])
+            se = pr["subject_sd"][i] / np.sqrt(len(people))
+            assert (np.abs(m.mean(axis=0) - pr["mean"][i]) < 4 * se).all(), (lid, name)
+            ratio = m.std(axis=0) / pr["subject_sd"][i]
+            assert ((ratio > 0.8) & (ratio < 1.05)).all(), (lid, name, ratio)
+
+
+def test_clamp_moves_profiles_onto_the_range_and_keeps_the_rest():
     prior = default_prior()
     p = prior.default_params()
-    for lid in LIDS:
-        lo, hi = prior.ranges(lid)
-        assert (p.lid(lid).mean >= lo).all() and (p.lid(lid).mean <= hi).all()
+    lo, hi = prior.ranges("upper")
+    i = INDEX["length"]
+    p.upper.mean[i] = [lo[i][0] - 1.0, hi[i][1] + 1.0, *p.upper.mean[i][2:]]
+    q = prior.clamp(p)
+    assert q.upper.mean[i][0] == lo[i][0] and q.upper.mean[i][1] == hi[i][1]
+    assert np.array_equal(q.upper.mean[i][2:], p.upper.mean[i][2:]) and np.array_equal(q.lower.mean, p.lower.mean)
+    assert p.upper.mean[i][0] == lo[i][0] - 1.0  # a copy: the input is untouched
+    # the range is mean +- 2 sd, inside the physical limits
+    pr = prior.profiles["upper"]
+    assert np.allclose(lo[i], np.maximum(pr["mean"][i] - 2 * pr["sd"][i], 0.2))
 
 
 def test_default_reflects_the_published_figures():

@@ -55,7 +55,7 @@ def test_geometry_only(tmp_path, strands):
 ])
 def test_bad_strands_are_rejected_with_the_field(tmp_path, lash, message):
     path = tmp_path / "bad.json"
-    path.write_text(json.dumps({"version": 1, "units": "mm", "lashes": [lash]}).replace("NaN", "NaN"))
+    path.write_text(json.dumps({"version": 1, "units": "mm", "lashes": [lash]}))  # NaN is written as NaN
     with pytest.raises(LashgenError, match=message):
         read_strands(path)
 

@@ -1,4 +1,10 @@
+import importlib.util
 import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
 
 from lashgen.render import backend
 
@@ -10,12 +16,29 @@ def test_a_new_libllvm_is_found_and_used(mi):
     assert backend.variant() in ("llvm_ad_rgb", "cuda_ad_rgb")
 
 
-def test_importing_lashgen_does_not_import_mitsuba():
-    import subprocess
-    import sys
+RENDERER_FREE = ["lashgen", "lashgen.model", "lashgen.eye", "lashgen.estimate", "lashgen.camera",
+                 "lashgen.capture.format", "lashgen.reconstruct"]
 
-    code = ("import sys, lashgen, lashgen.model, lashgen.eye, lashgen.cli; "
-            "from lashgen.model import sample_lashes, default_params; sample_lashes(default_params()); "
-            "print('mitsuba' in sys.modules or 'drjit' in sys.modules)")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.strip() == "False"
+
+def estimate_modules():
+    """Every module of lashgen.estimate (the package has no __init__ that imports them)."""
+    root = Path(__file__).resolve().parents[2] / "lashgen" / "estimate"
+    return sorted(f"lashgen.estimate.{p.stem}" for p in root.glob("*.py") if p.stem != "__init__")
+
+
+@pytest.mark.parametrize("module", RENDERER_FREE + ["estimate-modules", "lashgen.cli"])
+def test_importing_lashgen_does_not_import_mitsuba(module):
+    """Each renderer-free package, imported alone in a fresh interpreter (and used, for the
+    model), leaves neither mitsuba nor drjit in sys.modules; so does the CLI's parser."""
+    if module == "lashgen.reconstruct" and importlib.util.find_spec(module) is None:
+        pytest.skip("lashgen.reconstruct does not exist yet")
+    modules = estimate_modules() if module == "estimate-modules" else [module]
+    code = "import importlib, sys\n" + "".join(f"importlib.import_module({m!r})\n" for m in modules)
+    if module == "lashgen.model":
+        code += "from lashgen.model import default_params, sample_lashes\nsample_lashes(default_params())\n"
+    if module == "lashgen.cli":
+        code += "import lashgen.cli\nlashgen.cli.build_parser()\n"
+    code += "print(sorted(m for m in sys.modules if m.split('.')[0] in ('mitsuba', 'drjit')))\n"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "[]", (module, r.stdout)

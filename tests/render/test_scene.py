@@ -1,0 +1,137 @@
+"""The Mitsuba scene builder (lashgen/render/scene.py): the lash curve file and its sentinel,
+per-segment colours, lights, sensors, and each lash rendered in its own colour."""
+
+import numpy as np
+import pytest
+
+from lashgen.camera import Camera, look_at
+from lashgen.errors import LashgenError
+from lashgen.image import luminance
+from lashgen.model.prior import melanin_sigma_a
+from lashgen.render.curves import bspline_eval
+from lashgen.render.labels import label_pass
+from lashgen.render.scene import (LASH_SAMPLES, Look, build_scene, lash_segment_colours, light_dicts, sensor_dict,
+                                  write_lash_curves)
+
+
+def read_curves(path):
+    """The curve file's curves: list of (k, 4) arrays [x, y, z, radius]."""
+    blocks = path.read_text().strip().split("\n\n")
+    return [np.array([[float(v) for v in line.split()] for line in b.strip().splitlines()]) for b in blocks]
+
+
+def test_look_rejects_unknown_models_and_iris_colours():
+    with pytest.raises(LashgenError, match=r"^lash_model: 'fur' is not one of hair, diffuse$"):
+        Look(lash_model="fur")
+    with pytest.raises(LashgenError, match=r"^iris_colour: 'violet' is not one of brown, dark-brown"):
+        Look(iris_colour="violet")
+
+
+def test_curve_file_holds_every_lash_and_a_sentinel_out_of_reach(lashes, eye, tmp_path):
+    path = tmp_path / "lashes.txt"
+    segments = write_lash_curves(lashes, path, sentinel=eye.eyeball_center)
+    curves = read_curves(path)
+    assert segments == len(lashes) * (LASH_SAMPLES - 1)
+    assert len(curves) == len(lashes) + 1 and all(len(c) == LASH_SAMPLES + 2 for c in curves)
+    # the uniform cubic B-spline of each curve passes through the lash's centre line and radii
+    pts, _ = lashes.curves(LASH_SAMPLES)
+    ev = bspline_eval(np.stack(curves[:-1]), np.linspace(0, 1, LASH_SAMPLES))
+    assert np.abs(ev[..., :3] - pts).max() < 1e-4 and np.abs(ev[..., 3] - lashes.radii(LASH_SAMPLES)).max() < 1e-6
+    # the sentinel: a tiny curve at the eyeball centre, inside the opaque eyeball (mitsuba-notes.md)
+    sentinel = curves[-1]
+    assert np.abs(sentinel[:, :3] - eye.eyeball_center).max() < 0.02 and (sentinel[:, 3] <= 1e-4).all()
+    assert np.linalg.norm(eye.eyeball_center - pts.reshape(-1, 3), axis=1).min() > eye.eyeball_radius
+
+
+def test_segment_colours_are_the_mean_of_their_end_points(lashes):
+    n, s = len(lashes), LASH_SAMPLES - 1
+    diffuse = lash_segment_colours(lashes, Look(lash_model="diffuse")).reshape(n, s, 3)
+    alb = lashes.albedos(LASH_SAMPLES)
+    assert np.allclose(diffuse, 0.5 * (alb[:, 1:] + alb[:, :-1]))
+    hair = lash_segment_colours(lashes, Look(lash_model="hair")).reshape(n, s, 3)
+    mel = lashes.melanins(LASH_SAMPLES)
+    sigma = melanin_sigma_a(mel[..., 0], mel[..., 1])
+    assert np.allclose(hair, 0.5 * (sigma[:, 1:] + sigma[:, :-1]))
+    assert (hair[..., 2] > hair[..., 0]).all()  # melanin absorbs blue most
+
+
+def test_lights_have_unit_luminance_colour_times_radiance(mi, studio):
+    lights = light_dicts(mi, studio.lights, studio.target, scale=2.0)
+    assert set(lights) == {f"light_{x['name']}" for x in studio.lights if x["type"] == "rectangle"} | \
+        {f"env_{x['name']}" for x in studio.lights if x["type"] == "environment"}
+    for light in studio.lights:
+        if light["type"] == "rectangle":
+            rgb = np.array(lights[f"light_{light['name']}"]["emitter"]["radiance"]["value"])
+            assert luminance(rgb) == pytest.approx(2.0 * light["radiance"], rel=1e-6)
+    warm, white = (light_dicts(mi, [{"type": "rectangle", "position": [0, 0, 100], "size": [10, 10], "radiance": 1.0,
+                                     "colour_temperature": t}], [0, 0, 0])["light_light0"]["emitter"]["radiance"]["value"]
+                   for t in (2700, 6500))
+    assert np.allclose(white, 1.0, atol=0.03)  # 6500 K is (nearly) sRGB's D65 white
+    assert warm[0] > 1.2 > 0.8 > warm[2]  # tungsten is orange
+
+
+def test_sensor_is_a_thin_lens_only_with_an_aperture(mi):
+    cam = Camera(64, 48, 12.0, look_at([0, 0, 150], [0, 0, 0], [0, 1, 0]), 1.5, 140.0)
+    d = sensor_dict(mi, cam, spp=8, seed=3)
+    assert d["type"] == "thinlens" and d["aperture_radius"] == 1.5 and d["focus_distance"] == 140.0
+    assert d["film"]["width"] == 64 and d["sampler"]["sample_count"] == 8 and d["fov_axis"] == "x"
+    cam.aperture_radius = 0.0
+    assert sensor_dict(mi, cam, spp=8)["type"] == "perspective"
+
+
+def test_built_scene_holds_the_eye_the_lash_curve_and_one_sensor_per_camera(mi, eye, lashes, studio, tmp_path):
+    cams = studio.cameras_at(32, 24) * 2
+    scene, info = build_scene(mi, eye, lashes, cams, studio.lights, Look(), spp=1, target=studio.target,
+                              workdir=str(tmp_path))
+    assert len(scene.sensors()) == 2 and info.lash_count == len(lashes)
+    meshes = [s for s in scene.shapes() if s.is_mesh()]
+    assert len(meshes) >= len(eye.meshes)  # the eye's meshes (and the rectangle lights)
+    assert info.lash_shape is not None and info.lash_shape.id() == "lashes"
+    ctrl = np.asarray(mi.traverse(scene)["lashes.control_points"])
+    assert len(ctrl) == (len(lashes) + 1) * (LASH_SAMPLES + 2) * 4  # every lash and the sentinel
+    assert np.array_equal(info.eyelid, lashes.eyelid)
+    bare, bare_info = build_scene(mi, eye, lashes, cams[:1], studio.lights, Look(), spp=1, target=studio.target,
+                                  include_lashes=False, workdir=str(tmp_path / "bare"))
+    assert bare_info.lash_shape is None and bare_info.lash_count == 0
+    assert all(s.is_mesh() for s in bare.shapes())
+
+
+def test_each_lash_renders_in_its_own_colour(mi, lashes, tmp_path):
+    """Diffuse lashes alone in a uniform white environment reflect albedo x environment
+    radiance (less what other lashes hide): on pixels a lash covers fully, the render has
+    that lash's colour, which checks the per-segment colour texture's indexing (lash i ->
+    its own rows)."""
+    rng = np.random.default_rng(0)
+    sub = lashes.subset(np.arange(len(lashes)) % 3 == 0)
+    sub.thickness = sub.thickness * 4.0  # wide enough to cover whole pixels
+    colour = rng.uniform(0.15, 0.85, (len(sub), 3))
+    sub.albedo = np.repeat(colour[:, None], sub.albedo.shape[1], axis=1)
+    eye_stub = type("Eye", (), {"eyeball_center": np.zeros(3), "meshes": {}})()
+    tip = sub.curves(LASH_SAMPLES)[0][:, LASH_SAMPLES // 2].mean(axis=0)
+    cam = Camera(160, 120, 8.0, look_at(tip + [0, 0, 160], tip, [0, 1, 0]))  # 0.14 mm per pixel
+    env = [{"type": "environment", "top": 1.0, "bottom": 1.0, "colour_temperature": 6500}]
+    scene, info = build_scene(mi, eye_stub, sub, [cam], env, Look(lash_model="diffuse"), spp=64, max_depth=2,
+                              include_eye=False, workdir=str(tmp_path))
+    img = np.asarray(mi.render(scene, seed=1))
+    lab = label_pass(mi, scene, info, cam, subsamples=16)
+    background = img[lab.alpha == 0].mean(axis=0)
+    assert np.allclose(background, 1.0, atol=0.05)
+    solid = lab.alpha > 0.99
+    ids = lab.instances[solid].astype(int) - 1
+    assert solid.sum() > 200 and len(np.unique(ids)) > 10
+    expected = colour[ids] * background
+    got = img[solid]
+
+    def angle(a, b):  # degrees between RGB directions (chromaticity, not brightness)
+        cos = (a * b).sum(axis=1) / np.linalg.norm(a, axis=1) / np.linalg.norm(b, axis=1)
+        return np.degrees(np.arccos(np.clip(cos, -1, 1)))
+
+    # the lash's own hue (measured: median 0.02 deg, 90th percentile 5 deg where another
+    # lash crosses in front), far from a neighbour's (27 deg on average)
+    own = angle(got, expected)
+    assert np.median(own) < 1.0 and np.mean(own < 2.0) > 0.7
+    assert np.mean(angle(got, colour[(ids + 1) % len(colour)] * background)) > 15.0
+    # brightness: albedo x environment, less what neighbouring lashes hide of the sky
+    # (measured ratio median 0.89, 95th percentile 1.03)
+    ratio = got.sum(axis=1) / expected.sum(axis=1)
+    assert 0.8 < np.median(ratio) < 1.0 and np.percentile(ratio, 95) < 1.06
