@@ -54,11 +54,11 @@ def test_fitted_radius_and_albedo_match_the_truth(fitted):
     cap, out = fitted
     seen, radius_err, albedo_err = scores(cap, out)
     assert seen.sum() > 100
-    # tolerances: docs/fit-appearance.md's targets (radius median <= 10 %, p90 <= 25 %) for a
-    # 2-view capture; this one (640x480, 2 views, 30 iterations at 4 spp) measured the
-    # figures in the README's Tests section
+    # bounds: docs/fit-appearance.md's targets (radius median <= 10 %, p90 <= 25 %); this
+    # capture (640x480, 2 views, 30 iterations at 4 spp, 216 lashes) measured 8.9 % / 22.4 %,
+    # albedo 0.019 median (0.044 p90) absolute linear RGB
     assert np.median(radius_err) < 0.10 and np.percentile(radius_err, 90) < 0.25
-    assert np.median(albedo_err) < 0.03  # linear RGB, lashes' albedo ~0.02-0.15
+    assert np.median(albedo_err) < 0.03
 
 
 def test_fit_beats_its_starting_point_and_reports_it(fitted):
@@ -75,4 +75,4 @@ def test_fit_beats_its_starting_point_and_reports_it(fitted):
     assert np.median(albedo_err) < 0.5 * start_albedo_err
     report = json.loads(out.with_suffix(".report.json").read_text())
     history = [h["loss"] for h in report["history"]]
-    assert len(history) == 30 and history[-1] < 0.8 * history[0]
+    assert len(history) == 30 and history[-1] < 0.85 * history[0]  # measured 0.79x

@@ -37,12 +37,30 @@ def test_capture_writes_views_geometry_and_truth(tmp_path):
 
 
 def test_render_one_image_with_labels(tmp_path):
+    """``lashgen render``: the default person on the studio rig; labels agree with each
+    other and with the camera in meta.json."""
     out = tmp_path / "r"
     assert main(["render", "--out", str(out), "--width", "80", "--height", "60", "--spp", "2"]) == 0
-    for name in ("image.png", "matte.png", "instances.png", "classes.png", "depth.exr", "meta.json"):
-        assert (out / name).exists(), name
+    image, matte = read_png(out / "image.png"), read_png(out / "matte.png")
+    ids, classes = read_png(out / "instances.png"), read_png(out / "classes.png")
+    depth = read_exr(out / "depth.exr")["Z"]
     meta = json.loads((out / "meta.json").read_text())
+    assert image.shape == (60, 80, 3) and matte.shape == ids.shape == classes.shape == depth.shape == (60, 80)
     assert len(meta["lashes"]) == 215  # the default person
+    assert ids.max() <= 215 and (ids > 0).sum() > 20
+    assert ((ids > 0) <= (matte > 0)).all()  # an instance only where the matte has coverage
+    lid = {x["id"]: x["eyelid"] for x in meta["lashes"]}
+    has = ids > 0
+    assert [{"upper": 1, "lower": 2}[lid[i]] for i in ids[has]] == classes[has].tolist()
+    # depth of lash pixels: about the camera's distance to the eye (studio camera at 175 mm)
+    cam = Camera.from_dict(meta["camera"])
+    assert np.allclose(meta["camera"]["K"], cam.intrinsics())
+    assert 140 < np.median(depth[has]) < 175
+    # the meta's 2D keypoints and depths are the camera's projection of the 3D centre lines
+    for lash in meta["lashes"][::20]:
+        uv, z = cam.project(np.array(lash["centerline"]["points_mm"]))
+        assert np.allclose(lash["centerline"]["xy"], uv, atol=2e-3)
+        assert np.allclose(lash["root"]["xy"], uv[0], atol=2e-3) and lash["root"]["depth"] == pytest.approx(z[0], abs=1e-3)
 
 
 @pytest.fixture(scope="module")

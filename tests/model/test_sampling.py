@@ -194,8 +194,17 @@ def test_lashes_grow_out_of_the_eye():
     assert (pts[s.lid_mask("lower"), -1, 1] < pts[s.lid_mask("lower"), 0, 1]).mean() > 0.95
 
 
-def test_all_params_names_are_sampled():
+def test_every_parameter_is_sampled_per_lash_and_recorded():
+    """Each of the model's parameters varies from lash to lash (none is left at its mean),
+    and a lash's recorded parameters are the values it was drawn with."""
     s = sample_lashes(default_params(), default_eye(), 0)
-    assert len(PARAMS) == 12
     for f in ("length", "curvature", "v", "yaw", "pitch", "roll"):
-        assert getattr(s, f).shape == (len(s),)
+        x = getattr(s, f)
+        assert x.shape == (len(s),) and np.isfinite(x).all() and x.std() > 0, f
+    assert s.thickness.std(axis=0).min() > 0 and s.albedo.std(axis=0).min() > 0 and s.melanin.std(axis=0).min() > 0
+    for i in (0, len(s) // 2, len(s) - 1):
+        rec = s.params_of(i)
+        assert {"length", "curvature", "v", "yaw", "pitch", "roll", "thickness"} <= set(rec)
+        for f in ("length", "curvature", "v", "yaw", "pitch", "roll"):
+            assert rec[f] == pytest.approx(getattr(s, f)[i]), f
+        assert np.allclose(rec["thickness"], s.thickness[i])

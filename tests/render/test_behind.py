@@ -2,12 +2,14 @@
 lash-free where one is, and the lashes' shadows kept (unlike a render without lashes)."""
 
 import numpy as np
+import pytest
 
 from lashgen.render.behind import render_behind_lashes
 from lashgen.render.labels import label_pass
 from lashgen.render.scene import Look, build_scene
 
 
+@pytest.mark.slow  # four 256-spp renders and a label pass
 def test_behind_lashes_matches_the_photo_off_lashes_and_removes_them(mi, eye, lashes, studio, tmp_path):
     cam = studio.cameras_at(160, 120)[0]
     look = Look(lash_model="diffuse")

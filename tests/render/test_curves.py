@@ -14,7 +14,10 @@ def test_bspline_control_points_reproduce_the_polyline():
     assert np.abs(ev[..., :3] - pts).max() < 1e-10 and np.abs(ev[..., 3] - radii).max() < 1e-10
 
 
-def test_curve_file_layout():
-    ctrl = np.zeros((2, 5, 4))
-    lines = curve_file_text(ctrl).split("\n")
-    assert lines[5] == "" and len([x for x in lines if x]) == 10
+def test_curve_file_holds_one_point_per_line_and_a_blank_line_between_curves():
+    ctrl = np.random.default_rng(1).normal(size=(3, 5, 4))
+    text = curve_file_text(ctrl)
+    blocks = text.strip("\n").split("\n\n")
+    assert len(blocks) == 3
+    back = np.array([[[float(v) for v in line.split()] for line in b.splitlines()] for b in blocks])
+    assert np.allclose(back, ctrl, rtol=1e-5, atol=1e-6)  # x y z radius, 6 significant digits

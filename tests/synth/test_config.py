@@ -6,10 +6,29 @@ from lashgen.errors import LashgenError
 from lashgen.synth.config import defaults, load_config, validate
 
 
-def test_defaults_are_valid_and_complete():
-    cfg = validate({})
-    assert cfg == defaults()
-    assert cfg["image"]["width"] == 640 and cfg["image"]["spp"] == 64
+def test_defaults_lie_inside_their_bounds_and_the_models_ranges(tmp_path):
+    """Every default range is ordered and inside its allowed bounds (checked here, not by
+    validate, which starts from the defaults); the eye ranges are ones the morphology
+    accepts; a file holding the defaults loads back to them."""
+    from lashgen.eye.morphology import Morphology
+    from lashgen.render.textures import IRIS_COLOURS
+    from lashgen.synth.config import SPEC
+
+    for sec, keys in SPEC.items():
+        for key, (default, bounds, _) in keys.items():
+            if bounds is None or isinstance(default, bool):
+                continue
+            lo, hi = (default if isinstance(default, list) else [default, default])
+            assert bounds[0] <= lo <= hi <= bounds[1], (sec, key)
+    spec = Morphology.spec()
+    for key in ("fissure_width", "fissure_height", "canthal_tilt", "pupil_radius"):
+        lo, hi = defaults()["eye"][key]
+        assert spec[key][1] <= lo < hi <= spec[key][2], key
+    iris = defaults()["look"]["iris"]
+    assert set(iris) <= set(IRIS_COLOURS) and sum(iris.values()) == pytest.approx(1.0)
+    p = tmp_path / "c.json"
+    p.write_text(json.dumps({"version": 1, **defaults()}))
+    assert load_config(p) == defaults() == validate({})
 
 
 def test_partial_config_overrides_only_its_keys(tmp_path):

@@ -1,6 +1,7 @@
 """``lashgen synth`` end to end: manifest, resume after a kill, a crashing worker,
 ``lashgen verify`` on good and damaged datasets."""
 
+import hashlib
 import json
 import os
 import signal
@@ -35,8 +36,9 @@ def test_manifest_rows_and_files(dataset):
     for r in rows:
         assert r["seed"] == 2
         for key in ("image", "matte", "instances", "depth", "meta"):
-            assert (dataset / r[key]).exists() and r["files"][key]["size"] == (dataset / r[key]).stat().st_size
-            assert len(r["files"][key]["sha256"]) == 64
+            data = (dataset / r[key]).read_bytes()
+            assert r["files"][key]["size"] == len(data)
+            assert r["files"][key]["sha256"] == hashlib.sha256(data).hexdigest()
     assert verify_dataset(dataset) == []
 
 
