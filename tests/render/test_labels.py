@@ -33,17 +33,29 @@ def neighbourhood(img, uv, r=1):
 
 def test_matte_agrees_with_the_rgb_render(mi, eye, lashes, studio, tmp_path):
     """White lashes over the same scene without lashes: where the image gets brighter a
-    lash must be in the matte, and where the matte is solid the image must change."""
+    lash must be in the matte, and where the matte is solid the image must change.
+
+    Both images come from one built scene (the lash-free one with every lash radius set to
+    ~0), rendered with the same seed, so every sample path that misses the lashes is the
+    same in both and their 64-spp noise cancels off the lashes. A second scene build (as
+    this test once made) is not bit-reproducible: the skin's vertex normals differ in the
+    last bit from build to build (summed in parallel), and in 1 of 4 fresh processes under
+    load the second scene rendered with partly other noise (145 pixels off by more than
+    the 0.08 threshold below), which gave 0.968 instead of 0.996 near the matte. Measured
+    with one scene: the same images in 4 of 4 fresh processes under load."""
     white = lashes.subset(np.ones(len(lashes), bool))
     white.albedo[:] = 0.95
     cam = studio.cameras_at(200, 150)[0]
-    look = Look(lash_model="diffuse")
-    kw = dict(spp=64, target=studio.target, workdir=str(tmp_path))
-    with_l, info = build_scene(mi, eye, white, [cam], studio.lights, look, **kw)
-    without, _ = build_scene(mi, eye, white, [cam], studio.lights, look, include_lashes=False, **kw)
-    a = np.asarray(mi.render(with_l, seed=3)).mean(axis=2)
-    b = np.asarray(mi.render(without, seed=3)).mean(axis=2)
-    alpha = label_pass(mi, with_l, info, cam, subsamples=64).alpha
+    scene, info = build_scene(mi, eye, white, [cam], studio.lights, Look(lash_model="diffuse"), spp=64,
+                              target=studio.target, workdir=str(tmp_path))
+    alpha = label_pass(mi, scene, info, cam, subsamples=64).alpha
+    a = np.asarray(mi.render(scene, seed=3)).mean(axis=2)
+    params = mi.traverse(scene)
+    ctrl = np.asarray(params["lashes.control_points"]).reshape(-1, 4).copy()
+    ctrl[:, 3] = 1e-7  # mm: no ray hits the lashes any more
+    params["lashes.control_points"] = mi.Float(ctrl.ravel().astype(np.float32))
+    params.update()
+    b = np.asarray(mi.render(scene, seed=3)).mean(axis=2)
     scale = np.percentile(b, 99)
     brighter = (a - b) / scale > 0.08
     assert brighter.sum() > 200
