@@ -7,6 +7,7 @@ from pathlib import Path
 
 from lashgen.errors import LashgenError
 from lashgen.fileio import pretty_json
+from lashgen.validate import count_option, integer_option, seed_option
 
 
 def _eye(args):
@@ -184,9 +185,20 @@ def cmd_fit_appearance(args):
     return 0
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with lashgen's one-line errors: a bad option is one line naming it and the
+    command whose --help lists what is allowed (no usage block)."""
+
+    def error(self, message):
+        print(f"lashgen: error: {self.prog}: {message} (see {self.prog} --help)", file=sys.stderr)
+        raise SystemExit(2)
+
+
 def build_parser():
-    p = argparse.ArgumentParser(prog="lashgen", description="Semantic eyelash model, eye-region rendering, "
-                                "fitting and labelled synthetic eye images.")
+    p = Parser(prog="lashgen", description="Semantic eyelash model, eye-region rendering, "
+               "fitting and labelled synthetic eye images.")
+    p.add_argument("--debug", action="store_true",
+                   help="show the full traceback of an unexpected error (default: one line)")
     p.add_argument("--variant", choices=["auto", "llvm_ad_rgb", "cuda_ad_rgb"],
                    help="Mitsuba variant (default auto: CUDA where a GPU works, else LLVM on the CPU)")
     sub = p.add_subparsers(dest="command", required=True)
@@ -197,16 +209,16 @@ def build_parser():
     sp.add_argument("action", choices=["default", "random", "check"],
                     help="default: the average person; random: a random person (--seed); check FILE")
     sp.add_argument("file", nargs="?", help="parameter file (for check)")
-    sp.add_argument("--seed", type=int, default=0, help="seed of the random person")
+    sp.add_argument("--seed", type=seed_option, default=0, help="seed of the random person")
     sp.add_argument("--out", help="write to this file instead of standard output")
     sp.set_defaults(func=cmd_params)
 
     sp = sub.add_parser("sample", help="sample lash geometry from a parameter file")
     sp.add_argument("--params", help="parameter file (default: the built-in default person)")
-    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--seed", type=seed_option, default=0)
     sp.add_argument("--out", required=True, help="output .json (strands file), .ply or .obj (polylines with radii)")
     sp.add_argument("--eye", help=eye_help)
-    sp.add_argument("--samples", type=int, default=16, help="points per lash (>= 2, default 16)")
+    sp.add_argument("--samples", type=integer_option(2), default=16, help="points per lash (>= 2, default 16)")
     sp.add_argument("--no-appearance", action="store_true", help="geometry only (no radius, albedo, melanin)")
     sp.set_defaults(func=cmd_sample)
 
@@ -219,13 +231,13 @@ def build_parser():
     sp.set_defaults(func=cmd_eye)
 
     sp = sub.add_parser("synth", help="render a labelled synthetic dataset")
-    sp.add_argument("--n", type=int, help="number of samples")
+    sp.add_argument("--n", type=count_option, help="number of samples")
     sp.add_argument("--out", help="dataset folder (created; rerunning resumes)")
-    sp.add_argument("--seed", type=int, default=0, help="run seed: sample i depends only on (seed, i)")
-    sp.add_argument("--width", type=int, help="image width (default 640)")
-    sp.add_argument("--height", type=int, help="image height (default 480)")
-    sp.add_argument("--spp", type=int, help="samples per pixel (default 64)")
-    sp.add_argument("--workers", type=int, default=1, help="render processes (each gets cores / workers threads)")
+    sp.add_argument("--seed", type=seed_option, default=0, help="run seed: sample i depends only on (seed, i)")
+    sp.add_argument("--width", type=count_option, help="image width (default 640)")
+    sp.add_argument("--height", type=count_option, help="image height (default 480)")
+    sp.add_argument("--spp", type=count_option, help="samples per pixel (default 64)")
+    sp.add_argument("--workers", type=count_option, default=1, help="render processes (each gets cores / workers threads)")
     sp.add_argument("--config", help="JSON config with the randomisation ranges (see --print-config)")
     sp.add_argument("--lash-model", choices=["hair", "diffuse"], help="lash appearance model (default hair)")
     sp.add_argument("--exr", action="store_true", help="also write the linear RGB as EXR")
@@ -242,18 +254,18 @@ def build_parser():
     sp.add_argument("--params", help="parameter file (default: the built-in default person)")
     sp.add_argument("--out", required=True, help="output folder")
     sp.add_argument("--eye", help=eye_help)
-    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--seed", type=seed_option, default=0)
     sp.add_argument("--rig", default="studio", help="lighting / camera rig (built-in name or JSON path)")
-    sp.add_argument("--width", type=int)
-    sp.add_argument("--height", type=int)
-    sp.add_argument("--spp", type=int)
+    sp.add_argument("--width", type=count_option)
+    sp.add_argument("--height", type=count_option)
+    sp.add_argument("--spp", type=count_option)
     sp.add_argument("--lash-model", choices=["hair", "diffuse"])
     sp.add_argument("--exr", action="store_true")
     sp.set_defaults(func=cmd_render, config=None)
 
     sp = sub.add_parser("capture", help="render one individual from every camera of the 12-camera rig")
     sp.add_argument("--out", required=True)
-    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--seed", type=seed_option, default=0)
     sp.add_argument("--resolution", help="WIDTHxHEIGHT (default 2048x1536: in-focus lashes ~4 px wide)")
     sp.add_argument("--spp", type=int, default=64)
     sp.add_argument("--lash-model", choices=["hair", "diffuse"], default="hair")
@@ -305,13 +317,14 @@ def build_parser():
 
 def main(argv=None):
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # --help (0) or a bad option, already reported in one line (2)
+        return e.code
     if getattr(args, "variant", None):  # read by lashgen.render.backend, here and in workers
         import os
 
         os.environ["LASHGEN_VARIANT"] = args.variant
-    if getattr(args, "samples", 2) < 2:
-        parser.error("--samples must be >= 2")
     try:
         return args.func(args) or 0
     except LashgenError as e:
@@ -320,6 +333,18 @@ def main(argv=None):
     except KeyboardInterrupt:
         print("lashgen: interrupted", file=sys.stderr)
         return 130
+    except Exception as e:  # a bug or an unforeseen input: one line unless --debug
+        if args.debug:
+            raise
+        where = ""
+        tb = e.__traceback__
+        while tb is not None:
+            where = f" at {Path(tb.tb_frame.f_code.co_filename).name}:{tb.tb_lineno}"
+            tb = tb.tb_next
+        text = " ".join(str(e).split())[:300]
+        print(f"lashgen: error: unexpected {type(e).__name__}{where}: {text} (rerun with lashgen --debug "
+              f"{args.command} ... for the traceback)", file=sys.stderr)
+        return 3
 
 
 if __name__ == "__main__":

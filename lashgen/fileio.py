@@ -12,10 +12,24 @@ _UMASK = os.umask(0)
 os.umask(_UMASK)
 
 
+def check_output_path(path):
+    """Refuse an output path that is a folder or runs through a regular file, before
+    anything is written. Returns the path."""
+    path = Path(path)
+    if path.is_dir():
+        raise LashgenError(f"{path}: is a folder; give a file name to write")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise LashgenError(f"{path}: cannot write there, {parent} is a file, not a folder")
+            break
+    return path
+
+
 def atomic_write_bytes(path, data):
     """Write ``data`` to ``path`` through a temporary file in the same folder, then
     rename, so a reader never sees a partial file and a crash leaves the old file."""
-    path = Path(path)
+    path = check_output_path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
     try:
@@ -41,19 +55,67 @@ def write_json(path, obj, *, indent=1):
     atomic_write_text(path, json.dumps(obj, indent=indent) + "\n")
 
 
-def read_json(path, *, what="file"):
-    """Parsed JSON of ``path``; a missing or malformed file raises LashgenError."""
+MAX_JSON_BYTES = 1 << 30  # 1 GiB: far above any file lashgen writes (a capture's truth is ~1 MB)
+MAX_INT_DIGITS = 30  # longer integers are never a count, index or seed lashgen can use
+
+
+def read_text(path, *, what="file", max_bytes=MAX_JSON_BYTES):
+    """The UTF-8 text of ``path``; missing, unreadable, binary or over-large files raise
+    LashgenError (one line naming the file)."""
     path = Path(path)
+    if path.is_dir():
+        raise LashgenError(f"{path}: is a folder, not a {what}")
     try:
-        text = path.read_text(encoding="utf-8")
+        size = path.stat().st_size
+        if size > max_bytes:
+            raise LashgenError(f"{path}: {what} is {size} bytes, more than the {max_bytes} allowed")
+        data = path.read_bytes()
     except FileNotFoundError:
         raise LashgenError(f"{path}: {what} not found") from None
     except OSError as e:
         raise LashgenError(f"{path}: cannot read {what} ({e.strerror})") from None
     try:
-        return json.loads(text)
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise LashgenError(f"{path}: not a UTF-8 text {what} (byte {e.start} is 0x{data[e.start]:02x}; "
+                           f"binary or UTF-16?)") from None
+
+
+def _reject_constant(name):
+    raise ValueError(f"{name} is not a number JSON allows")
+
+
+def _bounded_int(text):
+    digits = len(text.lstrip("-"))
+    if digits > MAX_INT_DIGITS:
+        raise ValueError(f"an integer with {digits} digits (at most {MAX_INT_DIGITS} allowed)")
+    return int(text)
+
+
+def _finite_float(text):
+    value = float(text)
+    if value in (float("inf"), float("-inf")):
+        raise ValueError(f"{text} overflows a 64-bit float")
+    return value
+
+
+def parse_json(text, *, source):
+    """Parsed JSON text with lashgen's limits: no NaN/Infinity or overflowing floats, integers of at most
+    MAX_INT_DIGITS digits; errors (nesting too deep for the parser included) name ``source``."""
+    try:
+        return json.loads(text, parse_constant=_reject_constant, parse_int=_bounded_int, parse_float=_finite_float)
     except json.JSONDecodeError as e:
-        raise LashgenError(f"{path}: not valid JSON (line {e.lineno}, column {e.colno}: {e.msg})") from None
+        raise LashgenError(f"{source}: not valid JSON (line {e.lineno}, column {e.colno}: {e.msg})") from None
+    except RecursionError:
+        raise LashgenError(f"{source}: not valid JSON (nested too deep)") from None
+    except ValueError as e:
+        raise LashgenError(f"{source}: not valid JSON ({e})") from None
+
+
+def read_json(path, *, what="file"):
+    """Parsed JSON of ``path``; a missing, unreadable, binary or malformed file raises
+    LashgenError."""
+    return parse_json(read_text(path, what=what), source=Path(path))
 
 
 def pretty_json(obj):

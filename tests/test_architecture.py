@@ -12,7 +12,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1] / "lashgen"
 
 # modules at the top level that every package may use
-SHARED = {"errors", "fileio", "camera", "image", "seeds", "scenes"}
+SHARED = {"errors", "fileio", "validate", "camera", "image", "seeds", "scenes"}
 
 # package -> the packages it may import (docs/architecture.md)
 ALLOWED = {
@@ -31,7 +31,7 @@ ALLOWED = {
 
 # never import a renderer (files relative to lashgen/, or whole packages)
 RENDERER_FREE = ["eye", "model", "estimate", "reconstruct", "capture/format.py", "camera.py", "image.py",
-                 "fileio.py", "errors.py", "seeds.py", "segment/infer.py"]
+                 "fileio.py", "validate.py", "errors.py", "seeds.py", "segment/infer.py"]
 RENDERERS = {"mitsuba", "drjit"}
 
 
@@ -74,7 +74,7 @@ def test_imports_follow_the_map(path):
             for module, _ in _imports(path):
                 parts = module.split(".")
                 if parts[0] == "lashgen" and len(parts) > 1:
-                    assert parts[1] in {"errors", "fileio"}, f"{path}: shared module imports {module}"
+                    assert parts[1] in {"errors", "fileio", "validate"}, f"{path}: shared module imports {module}"
         return
     for module, names in _imports(path):
         parts = module.split(".")

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 from lashgen.errors import LashgenError
+from lashgen.validate import integer_option, number_option, seed_option
 
 STRAND_FORMATS = ("json", "ply", "obj")
 
@@ -21,16 +22,16 @@ STRAND_FORMATS = ("json", "ply", "obj")
 
 def _add_fit_options(sp):
     g = sp.add_argument_group("per-lash fit")
-    g.add_argument("--fit-points", type=int, default=24,
+    g.add_argument("--fit-points", type=integer_option(4), default=24,
                    help="points of each strand the fit uses, spread evenly along it (>= 4, default 24)")
-    g.add_argument("--max-gap", type=float, default=2.0,
+    g.add_argument("--max-gap", type=number_option(0.0), default=2.0,
                    help="skip strands whose root is farther than this from the implantation areas (mm, default 2)")
     g.add_argument("--lids", choices=["auto", "file", "nearest"], default="auto",
                    help="eyelid of each strand: the file's unless the other lid is clearly nearer (auto, "
                         "default), always the file's, or the nearer implantation area")
-    g.add_argument("--iterations", type=int, default=30, help="Levenberg-Marquardt iterations at most (default 30)")
+    g.add_argument("--iterations", type=integer_option(0), default=30, help="Levenberg-Marquardt iterations at most (default 30)")
     g = sp.add_argument_group("set parameters")
-    g.add_argument("--min-lashes", type=int, default=8,
+    g.add_argument("--min-lashes", type=integer_option(1), default=8,
                    help="fewest lashes on a lid to estimate its profiles; fewer: the prior's (default 8)")
     g.add_argument("--prior", help="prior file (lashgen calibrate): its ranges truncate sampled values and its "
                                    "average person fills what cannot be estimated (default: built-in)")
@@ -298,16 +299,16 @@ def register(sub, eye_help):
             sp.add_argument("--mode", choices=["lashes", "sample"], default="lashes",
                             help="lashes: every fitted lash re-rooted on the new eye (default); sample: a new "
                                  "set drawn from the estimated parameters")
-            sp.add_argument("--seed", type=int, default=0, help="seed of --mode sample")
+            sp.add_argument("--seed", type=seed_option, default=0, help="seed of --mode sample")
             sp.add_argument("--params-out", help="also write the estimated parameter file")
             sp.set_defaults(func=cmd_transfer)
         else:
             sp.add_argument("--to-eye", help="eye region to sample on (default: --eye)")
-            sp.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="seeds (default 1 2 3)")
+            sp.add_argument("--seeds", type=seed_option, nargs="+", default=[1, 2, 3], help="seeds (default 1 2 3)")
             sp.add_argument("--out-dir", required=True, help="folder for params.json and <stem>_seed<N>.<format>")
             sp.add_argument("--format", choices=STRAND_FORMATS, default="json", help="strands format (default json)")
             sp.set_defaults(func=cmd_resample)
-        sp.add_argument("--samples", type=int, default=16, help="points per written lash (>= 2, default 16)")
+        sp.add_argument("--samples", type=integer_option(2), default=16, help="points per written lash (>= 2, default 16)")
         sp.add_argument("--no-appearance", action="store_true", help="write geometry only (no radius, colour)")
         _add_fit_options(sp)
     return sub

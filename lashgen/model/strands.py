@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from lashgen.errors import LashgenError
-from lashgen.fileio import atomic_write_text, read_json
+from lashgen.fileio import atomic_write_text, check_output_path, read_json, read_text
+from lashgen.validate import MAX_COORDINATE_MM, numbers, points_mm
 
 FORMAT_VERSION = 1
 EYELIDS = ("upper", "lower")
@@ -108,7 +109,7 @@ class Strands:
             lid = d.get("eyelid")
             if lid not in EYELIDS:
                 raise LashgenError(f"{where}.eyelid: {lid!r} is not one of upper, lower")
-            pts = _array(d.get("points"), (None, 3), f"{where}.points", "[[x, y, z], ...]")
+            pts = points_mm(d.get("points"), f"{where}.points")
             if len(pts) < 1:
                 raise LashgenError(f"{where}.points: needs at least one point")
             k = len(pts)
@@ -137,15 +138,7 @@ def _rows(a):
 
 
 def _array(value, shape, where, expected):
-    try:
-        a = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise LashgenError(f"{where}: must be {expected}") from None
-    if a.ndim != len(shape) or any(s is not None and s != n for s, n in zip(shape, a.shape)):
-        raise LashgenError(f"{where}: must be {expected}, got shape {a.shape}")
-    if not np.isfinite(a).all():
-        raise LashgenError(f"{where}: holds a non-finite number (NaN or inf)")
-    return a
+    return numbers(value, where, shape=shape, expected=expected)
 
 
 # -- PLY / OBJ polylines -----------------------------------------------------------------
@@ -179,8 +172,7 @@ def _obj_text(strands):
 
 
 def _read_ply(path):
-    text = path.read_text(encoding="utf-8", errors="replace")
-    lines = text.splitlines()
+    lines = read_text(path, what="PLY file").splitlines()
     if not lines or lines[0].strip() != "ply":
         raise LashgenError(f"{path}: not a PLY file (first line must be 'ply')")
     if len(lines) < 2 or lines[1].split()[:2] != ["format", "ascii"]:
@@ -188,10 +180,15 @@ def _read_ply(path):
     elements, cur, i = [], None, 2
     while i < len(lines) and lines[i].strip() != "end_header":
         tok = lines[i].split()
+        where = f"{path}: header line {i + 1}"
         if tok and tok[0] == "element":
+            if len(tok) != 3 or not tok[2].isdigit():
+                raise LashgenError(f"{where}: must read 'element NAME COUNT' with a non-negative integer count")
             cur = [tok[1], int(tok[2]), []]
             elements.append(cur)
-        elif tok and tok[0] == "property" and cur is not None:
+        elif tok and tok[0] == "property":
+            if len(tok) < 3 or cur is None:
+                raise LashgenError(f"{where}: must read 'property TYPE NAME' after an element line")
             if tok[1] == "list":
                 raise LashgenError(f"{path}: list properties are not supported in strand PLY files")
             cur[2].append(tok[-1])
@@ -204,16 +201,24 @@ def _read_ply(path):
         block = lines[i:i + count]
         if len(block) < count:
             raise LashgenError(f"{path}: file ends inside element '{name}' ({len(block)} of {count} rows)")
+        rows = [row.split() for row in block]
+        short = next((k for k, r in enumerate(rows) if len(r) != len(props)), None)
+        if short is not None:
+            raise LashgenError(f"{path}: line {i + short + 1}: element '{name}' row has {len(rows[short])} "
+                               f"values, the header declares {len(props)} ({' '.join(props)})")
         try:
-            arr = np.array([[float(x) for x in row.split()] for row in block], dtype=np.float64).reshape(count, -1)
+            arr = np.array(rows, dtype=np.float64).reshape(count, len(props))
         except ValueError:
-            raise LashgenError(f"{path}: element '{name}' has a non-numeric or ragged row") from None
-        data[name] = {p: arr[:, j] for j, p in enumerate(props)} if count else {p: np.empty(0) for p in props}
+            raise LashgenError(f"{path}: element '{name}' has a non-numeric value") from None
+        if not np.isfinite(arr).all():
+            bad = int(np.nonzero(~np.isfinite(arr).all(axis=1))[0][0])
+            raise LashgenError(f"{path}: line {i + bad + 1}: element '{name}' holds a non-finite number (NaN or inf)")
+        data[name] = {p: arr[:, j] for j, p in enumerate(props)}
         i += count
     v = data.get("vertex")
     if v is None or not {"x", "y", "z"} <= set(v):
         raise LashgenError(f"{path}: PLY needs a vertex element with x, y, z")
-    pts = np.stack([v["x"], v["y"], v["z"]], axis=1)
+    pts = points_mm(np.stack([v["x"], v["y"], v["z"]], axis=1), f"{path}: vertex")
     radius = v.get("radius")
     eyelid = v.get("eyelid")
     if "strand" in v:
@@ -237,29 +242,42 @@ def _chains_from_edges(n, edges, path):
     if edges is None or "vertex1" not in edges:
         raise LashgenError(f"{path}: PLY needs a 'strand' vertex property or an edge element")
     a, b = edges["vertex1"].astype(int), edges["vertex2"].astype(int)
+    if len(a) and (min(a.min(), b.min()) < 0 or max(a.max(), b.max()) >= n):
+        raise LashgenError(f"{path}: an edge names a vertex outside 0..{n - 1}")
     g = coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n))
     return connected_components(g, directed=False)[1]
 
 
 def _read_obj(path):
     verts, radii, out, name = [], [], [], ""
-    for ln, line in enumerate(path.read_text(encoding="utf-8", errors="replace").splitlines(), 1):
+    for ln, line in enumerate(read_text(path, what="OBJ file").splitlines(), 1):
         tok = line.split()
         if not tok or tok[0].startswith("#"):
             continue
         try:
             if tok[0] == "v":
-                verts.append([float(x) for x in tok[1:4]])
-                radii.append(float(tok[4]) if len(tok) > 4 else 0.0)
+                if len(tok) < 4:
+                    raise LashgenError(f"{path}: line {ln}: 'v' needs x y z (and optionally a radius)")
+                values = [float(x) for x in tok[1:5]]
+                if not np.isfinite(values).all() or max(map(abs, values[:3])) > MAX_COORDINATE_MM:
+                    raise LashgenError(f"{path}: line {ln}: 'v' holds a non-finite coordinate or one beyond "
+                                       f"+-{MAX_COORDINATE_MM:g} mm")
+                verts.append(values[:3])
+                radii.append(values[3] if len(values) > 3 else 0.0)
             elif tok[0] in ("o", "g"):
                 name = tok[1] if len(tok) > 1 else ""
             elif tok[0] == "l":
                 idx = [int(t.split("/")[0]) for t in tok[1:]]
                 idx = [i - 1 if i > 0 else len(verts) + i for i in idx]
+                if not idx or min(idx) < 0 or max(idx) >= len(verts):
+                    raise LashgenError(f"{path}: line {ln}: 'l' names a vertex outside 1..{len(verts)} "
+                                       f"(vertices are numbered from 1, defined before use)")
                 lid = "lower" if name.startswith("lower") else "upper"
                 pts = np.array([verts[i] for i in idx])
                 r = np.array([radii[i] for i in idx])
                 out.append(Strand(lid, pts, r if (r > 0).all() else None))
+        except LashgenError:
+            raise
         except (ValueError, IndexError):
             raise LashgenError(f"{path}: line {ln}: malformed '{tok[0]}' statement") from None
     return Strands(out)
@@ -279,8 +297,12 @@ def _read_usd(path):
         if not prim.IsA(UsdGeom.BasisCurves) and not prim.IsA(UsdGeom.Curves):
             continue
         curves = UsdGeom.Curves(prim)
-        pts = np.asarray(curves.GetPointsAttr().Get(), dtype=np.float64) * scale
-        counts = np.asarray(curves.GetCurveVertexCountsAttr().Get(), dtype=int)
+        pts = points_mm(np.asarray(curves.GetPointsAttr().Get() or [], dtype=np.float64).reshape(-1, 3) * scale,
+                        f"{path}: {prim.GetPath()}.points")
+        counts = np.asarray(curves.GetCurveVertexCountsAttr().Get() or [], dtype=int)
+        if (counts < 1).any() or counts.sum() != len(pts):
+            raise LashgenError(f"{path}: {prim.GetPath()}: curveVertexCounts add up to {counts.sum()}, "
+                               f"not the {len(pts)} points")
         widths = curves.GetWidthsAttr().Get()
         widths = None if widths is None else np.asarray(widths, dtype=np.float64) * scale
         lid = "lower" if "lower" in prim.GetName().lower() else "upper"
@@ -314,7 +336,7 @@ def read_strands(path):
 
 def write_strands(strands, path):
     """Write strands as JSON, PLY or OBJ (by extension), atomically."""
-    path = Path(path)
+    path = check_output_path(path)
     suffix = path.suffix.lower()
     if suffix == ".json":
         text = json.dumps(strands.to_dict(), separators=(",", ":")) + "\n"

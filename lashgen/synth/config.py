@@ -134,7 +134,25 @@ def validate(cfg, *, source="config"):
         raise LashgenError(f"{source}: lighting.rig: must be a rig name or a path")
     if out["person"]["prior"] is not None and not isinstance(out["person"]["prior"], str):
         raise LashgenError(f"{source}: person.prior: must be a path or null")
+    _check_loadable(out, source)
     return out
+
+
+def _check_loadable(cfg, source):
+    """The rig and the prior a config names must load now, before a run file or a sample
+    is written (not in every worker, after the run has started)."""
+    from lashgen.model import load_prior
+    from lashgen.render.rigs import load_rig
+
+    try:
+        load_rig(cfg["lighting"]["rig"])
+    except LashgenError as e:
+        raise LashgenError(f"{source}: lighting.rig: {e}") from None
+    if cfg["person"]["prior"] is not None:
+        try:
+            load_prior(cfg["person"]["prior"])
+        except LashgenError as e:
+            raise LashgenError(f"{source}: person.prior: {e}") from None
 
 
 def load_config(path):

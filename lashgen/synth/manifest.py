@@ -27,13 +27,41 @@ def read_rows(out_dir):
             continue
         try:
             row = json.loads(line)
-            if not isinstance(row, dict) or "index" not in row:
-                raise ValueError("no index")
-            rows.append(row)
-        except ValueError:
+        except (ValueError, RecursionError):
             last = n == len(lines) or (n == len(lines) - 1 and lines[-1] == b"")
             problems.append((n, "truncated last line" if last and not data.endswith(b"\n") else "malformed line"))
+            continue
+        problem = row_problem(row)
+        if problem:
+            problems.append((n, problem))
+        else:
+            rows.append(row)
     return rows, problems
+
+
+# the row fields that are not file paths
+NON_FILE_FIELDS = ("index", "seed", "files", "lashes")
+
+
+def row_problem(row):
+    """What is wrong with a parsed manifest row (None when nothing): the index a
+    non-negative integer, file fields strings, ``files`` a map of {"size": int, "sha256": str}."""
+    if not isinstance(row, dict):
+        return "not a JSON object"
+    index = row.get("index")
+    if isinstance(index, bool) or not isinstance(index, int) or index < 0:
+        return f"index: {index!r} is not a non-negative integer"
+    files = row.get("files", {})
+    if not isinstance(files, dict):
+        return "files: must be an object of {key: {size, sha256}}"
+    for key, rec in files.items():
+        if not isinstance(rec, dict) or isinstance(rec.get("size"), bool) or not isinstance(rec.get("size"), int) \
+                or not isinstance(rec.get("sha256"), str):
+            return f"files.{key}: must be {{\"size\": bytes, \"sha256\": hex digest}}"
+    for key, value in row.items():
+        if key not in NON_FILE_FIELDS and not isinstance(value, str):
+            return f"{key}: must be a file path relative to the dataset, found {type(value).__name__}"
+    return None
 
 
 def repair(out_dir):

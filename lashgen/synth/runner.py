@@ -9,7 +9,6 @@ command finishes exactly the missing samples. Memory stays flat: the coordinator
 only the set of finished indices, and workers are recycled every ``recycle`` samples.
 """
 
-import json
 import multiprocessing as mp
 import os
 import queue
@@ -20,7 +19,7 @@ import traceback
 from pathlib import Path
 
 from lashgen.errors import LashgenError
-from lashgen.fileio import write_json
+from lashgen.fileio import read_json, write_json
 from lashgen.synth import manifest
 
 RUN_FILE = "synth.json"  # the run's settings, so a resume cannot silently change them
@@ -91,16 +90,24 @@ class Progress:
 
 
 def _check_run_file(out_dir, settings):
+    """Write the run file of a new dataset, or check a resumed one's against ``settings``.
+    A dataset whose run file is missing (but which has samples), unreadable or not a run
+    file is refused and never rewritten: its settings are unknown, so new samples could
+    mix two settings in one dataset."""
     path = Path(out_dir) / RUN_FILE
-    if path.exists():
-        try:
-            old = json.loads(path.read_text())
-        except ValueError:
-            old = None
-        if old is not None and old != settings:
+    if path.exists() or path.is_symlink():
+        old = read_json(path, what="run file")
+        if not isinstance(old, dict) or "config" not in old:
+            raise LashgenError(f"{path}: not a synth run file (an object with version, n, seed and config); "
+                               f"refusing to touch this dataset, use another --out")
+        if old != settings:
             diff = sorted(k for k in set(old) | set(settings) if old.get(k) != settings.get(k))
             raise LashgenError(f"{out_dir}: holds a dataset made with other settings ({', '.join(diff)} differ); "
                                f"use another --out or the same options")
+        return
+    if (Path(out_dir) / manifest.MANIFEST).exists():
+        raise LashgenError(f"{path}: missing, but {out_dir} holds samples; its settings are unknown, so it "
+                           f"cannot be resumed (use another --out)")
     write_json(path, settings)
 
 
@@ -121,7 +128,12 @@ def run_synth(config, *, n, out_dir, seed=0, workers=1, retries=3, recycle=50, q
     """Render samples 0..n-1 into out_dir (skipping those already in the manifest).
     Returns (finished, failed): counts after this run."""
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise LashgenError(f"{out_dir}: is a file, not a dataset folder")
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise LashgenError(f"{out_dir}: cannot create the dataset folder ({e.strerror})") from None
     log = log or (lambda msg: print(msg, file=sys.stderr))
     _check_run_file(out_dir, {"version": 1, "n": int(n), "seed": int(seed), "config": config})
     cut = manifest.repair(out_dir)

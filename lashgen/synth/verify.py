@@ -7,15 +7,19 @@ folders that no row references). Returns a list of problems (empty = good).
 
 from pathlib import Path
 
+from lashgen.errors import LashgenError
 from lashgen.synth import manifest
+from lashgen.validate import inside
 from lashgen.synth.sample import FILES, LINEAR, file_digest
 
 
 def verify_dataset(out_dir, *, checksums=True):
     out_dir = Path(out_dir)
     problems = []
-    if not (out_dir / manifest.MANIFEST).exists():
-        return [f"{out_dir}: no {manifest.MANIFEST}"]
+    if not out_dir.is_dir():
+        return [f"{out_dir}: not a folder"]
+    if not (out_dir / manifest.MANIFEST).is_file():
+        return [f"{out_dir}: no {manifest.MANIFEST} (not a lashgen dataset, or nothing finished yet)"]
     rows, bad = manifest.read_rows(out_dir)
     problems += [f"{manifest.MANIFEST}: line {n}: {what}" for n, what in bad]
     seen, referenced = {}, set()
@@ -29,11 +33,15 @@ def verify_dataset(out_dir, *, checksums=True):
             if key not in row:
                 problems.append(f"index {idx}: row has no '{key}'")
         for key, rel in row.items():
-            if key in ("index", "seed", "files", "lashes"):
+            if key in manifest.NON_FILE_FIELDS:
+                continue
+            try:
+                path = inside(out_dir, rel, f"index {idx}: {key}")
+            except LashgenError as e:
+                problems.append(str(e))
                 continue
             referenced.add(rel)
-            path = out_dir / rel
-            if not path.exists():
+            if not path.is_file():
                 problems.append(f"index {idx}: {key} file {rel} is missing")
                 continue
             rec = files.get(key)

@@ -101,20 +101,20 @@ def test_bad_input_is_one_line(work, capsys):
     empty.write_text(json.dumps({"version": 1, "units": "mm", "lashes": []}))
     code, err = run(["fit-model", "--strands", empty, "--out", work / "x.json"], capsys)
     assert one_line_error(code, err) and "no strands to fit" in err
-    # NaN in a PLY (the JSON reader refuses NaN itself)
+    # NaN in a PLY is refused like NaN in JSON (it used to be skipped silently)
     ply = (work / "s1.ply").read_text().splitlines()
     start = ply.index("end_header") + 1
     ply[start] = "nan " + ply[start].split(" ", 1)[1]
     (work / "nan.ply").write_text("\n".join(ply) + "\n")
     code, err = run(["fit-model", "--strands", work / "nan.ply", "--out", work / "x.json", "--report",
                      work / "xr.json"], capsys)
-    assert code == 0 and "1 skipped" in err
-    assert "non-finite" in json.loads((work / "xr.json").read_text())["skipped"][0]["reason"]
+    assert one_line_error(code, err) and f"line {start + 1}: element 'vertex' holds a non-finite number" in err
+    assert not (work / "x.json").exists() and not (work / "xr.json").exists()
     nan_json = json.loads((work / "s0.json").read_text())
     text = json.dumps(nan_json).replace(str(nan_json["lashes"][0]["points"][0][0]), "NaN", 1)
     (work / "nan.json").write_text(text)
     code, err = run(["fit-model", "--strands", work / "nan.json", "--out", work / "x.json"], capsys)
-    assert one_line_error(code, err) and "non-finite" in err
+    assert one_line_error(code, err) and "NaN is not a number JSON allows" in err
     # single-point strands only: nothing to fit
     single = {"version": 1, "units": "mm", "lashes": [{"eyelid": "upper", "points": [[0, 0, 12]]}] * 3}
     (work / "single.json").write_text(json.dumps(single))
