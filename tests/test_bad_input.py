@@ -180,7 +180,7 @@ CASES = {
                             ["fit-appearance", "{d}", "--out", "{d}/f.json"], 2, r"views\[0\]: K must be 3x3"),
     "capture text to_world": ({"capture.json": _capture([{"name": "a", "width": 10, "height": 10, "fov": 30,
                                                           "to_world": "abc", "image": "x.png"}])},
-                              ["fit-appearance", "{d}", "--out", "{d}/f.json"], 2, r"views\[0\]: malformed camera"),
+                              ["fit-appearance", "{d}", "--out", "{d}/f.json"], 2, r"views\[0\]: to_world: must be a 4x4 matrix of numbers, found a string"),
     "capture unreadable image": ({"capture.json": _capture([{"name": "a", "width": 10, "height": 10, "fov": 30,
                                                              "to_world": EYE4, "image": "x.png"}]), "x.png": b"no png"},
                                  ["fit-appearance", "{d}", "--out", "{d}/f.json"], 2, r"x\.png: cannot read image"),
@@ -305,3 +305,50 @@ def test_strand_points_are_real_numbers_or_refused(tmp_path_factory, points):
     pts = strands.lashes[0].points
     assert pts.dtype == np.float64 and np.isfinite(pts).all() and pts.shape[1] == 3
     assert all(isinstance(x, (int, float)) and not isinstance(x, bool) for row in points for x in row)
+
+
+@pytest.fixture(scope="module")
+def registered_eye(tmp_path_factory):
+    d = tmp_path_factory.mktemp("eye")
+    assert main(["eye", "--registered", "--out", str(d / "eye.obj")]) == 0
+    return d / "eye.obj", json.loads((d / "eye.lashgen.json").read_text())
+
+
+ANNOTATION_CASES = {
+    "units_to_mm a string": (("units_to_mm",), "1", r"units_to_mm: must be a number.*found a string"),
+    "units_to_mm a boolean": (("units_to_mm",), True, r"units_to_mm: must be a number.*found a boolean"),
+    "units_to_mm negative": (("units_to_mm",), -1.0, r"units_to_mm: -1\.0 is outside the allowed range"),
+    "eyeball_center strings": (("eyeball_center",), ["0", "0", "0"], r"eyeball_center: must be three numbers"),
+    "eyeball_center short": (("eyeball_center",), [0, 0], r"eyeball_center: must be three numbers.*shape \(2,\)"),
+    "eyeball_radius a string": (("eyeball_radius",), "12", r"eyeball_radius: must be a number"),
+    "eyeball_radius too large": (("eyeball_radius",), 99, r"eyeball_radius: 99 is outside the allowed range \[5\.0, 20\.0\] mm"),
+    "vertices a string": (("upper", "vertices"), "abc", r"upper\.vertices: must be a list of >= 3 vertex indices"),
+    "vertices fractional": (("upper", "vertices"), [0.5, 1, 2], r"upper\.vertices: must be a list of >= 3"),
+    "vertices out of range": (("upper", "vertices"), [0, 1, 10 ** 9], r"upper\.vertices: indices must be in"),
+    "uv strings": (("lower", "uv"), [["a", "b"]], r"lower\.uv: must be one \[u, v\] per listed vertex"),
+    "lid not an object": (("upper",), [1, 2], r"upper: must be an object"),
+    "gaze zero": (("gaze",), [0, 0, 0], r"gaze: must be a non-zero"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(ANNOTATION_CASES))
+def test_bad_registered_eye_annotations_are_one_line(name, registered_eye, tmp_path, capsys):
+    mesh, ann = registered_eye
+    keys, value, pattern = ANNOTATION_CASES[name]
+    import copy
+    import re
+    import shutil
+
+    bad = copy.deepcopy(ann)
+    target = bad
+    for k in keys[:-1]:
+        target = target[k]
+    target[keys[-1]] = value
+    shutil.copy(mesh, tmp_path / "eye.obj")
+    (tmp_path / "eye.lashgen.json").write_text(json.dumps(bad))
+    before = _snapshot(tmp_path)
+    code = main(["sample", "--eye", str(tmp_path / "eye.obj"), "--out", str(tmp_path / "s.json")])
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert code == 2 and len(lines) == 1 and re.search(pattern, lines[0]), lines
+    assert "eye.lashgen.json" in lines[0]
+    assert _snapshot(tmp_path) == before

@@ -20,6 +20,7 @@ import numpy as np
 from lashgen.camera import Camera
 from lashgen.errors import LashgenError
 from lashgen.fileio import read_json, write_json
+from lashgen.validate import number, numbers
 
 CAPTURE_VERSION = 1
 CAPTURE_FILE = "capture.json"
@@ -108,10 +109,16 @@ def camera_from_row(row, where):
         if key not in row:
             raise LashgenError(f"{where}: {key}: missing (a view needs width, height, fov and to_world, "
                                f"or K and world_to_camera)")
-    camera = Camera.from_dict(row, source=where)
-    if camera.to_world.shape != (4, 4) or not np.isfinite(camera.to_world).all():
-        raise LashgenError(f"{where}: to_world: must be a finite 4x4 matrix")
-    return camera
+    number(row["width"], f"{where}: width", lo=1, hi=65536, integer=True)
+    number(row["height"], f"{where}: height", lo=1, hi=65536, integer=True)
+    number(row["fov"], f"{where}: fov", lo=0.1, hi=170.0, unit="deg")
+    for key, lo in (("focus_distance", 1e-3), ("aperture_radius", 0.0)):
+        if key in row:
+            number(row[key], f"{where}: {key}", lo=lo, hi=1e6, unit="mm")
+    to_world = numbers(row["to_world"], f"{where}: to_world", shape=(4, 4), expected="a 4x4 matrix of numbers")
+    if abs(np.linalg.det(to_world[:3, :3])) < 1e-9:
+        raise LashgenError(f"{where}: to_world: its 3x3 part is singular")
+    return Camera.from_dict(row, source=where)
 
 
 @dataclass

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from lashgen.errors import LashgenError
+from lashgen.validate import MAX_COORDINATE_MM, number, numbers
 from lashgen.eye.implantation import ImplantationArea
 from lashgen.eye.morphology import Morphology
 from lashgen.eye.region import EyeRegion, Mesh, globe_meshes, build_eye_region, default_eye, LIDS
@@ -86,26 +87,26 @@ def load_registered_eye(annotation_path, *, mesh_path=None):
     faces = np.asarray(tm.faces, dtype=np.int64)
     if len(verts) == 0 or len(faces) == 0:
         raise LashgenError(f"{mesh_path}: mesh has no triangles")
-    scale = ann.get("units_to_mm", 1.0)
-    if not isinstance(scale, (int, float)) or not scale > 0:
-        raise LashgenError(f"{src}: units_to_mm: {scale!r} must be a positive number")
-    verts = verts * float(scale)
-    center = np.asarray(_field(ann, "eyeball_center", src, "[x, y, z] in mesh units"), dtype=float)
-    if center.shape != (3,) or not np.isfinite(center).all():
-        raise LashgenError(f"{src}: eyeball_center: must be three finite numbers")
-    center = center * float(scale)
-    radius = float(ann.get("eyeball_radius", 12.0))
-    if not 5.0 <= radius <= 20.0:
-        raise LashgenError(f"{src}: eyeball_radius: {radius} is outside [5, 20] mm")
+    scale = number(ann.get("units_to_mm", 1.0), f"{src}: units_to_mm", lo=1e-6, hi=1e6)
+    verts = verts * scale
+    if not np.isfinite(verts).all() or np.abs(verts).max() > MAX_COORDINATE_MM:
+        raise LashgenError(f"{mesh_path}: vertex coordinates are non-finite or beyond +-{MAX_COORDINATE_MM:g} mm "
+                           f"(check units_to_mm in {src.name})")
+    center = numbers(_field(ann, "eyeball_center", src, "[x, y, z] in mesh units"), f"{src}: eyeball_center",
+                     shape=(3,), expected="three numbers [x, y, z]") * scale
+    radius = number(ann.get("eyeball_radius", 12.0), f"{src}: eyeball_radius", lo=5.0, hi=20.0, unit="mm")
     areas = {}
     for lid in LIDS:
         entry = _field(ann, lid, src, "implantation area: {vertices, uv}")
         if not isinstance(entry, dict):
             raise LashgenError(f"{src}: {lid}: must be an object with 'vertices' and 'uv'")
-        idx = np.asarray(_field(entry, "vertices", f"{src}: {lid}", "vertex indices"))
-        uv = np.asarray(_field(entry, "uv", f"{src}: {lid}", "[[u, v], ...]"), dtype=float)
-        if idx.ndim != 1 or len(idx) < 3 or not np.issubdtype(idx.dtype, np.integer):
+        idx = numbers(_field(entry, "vertices", f"{src}: {lid}", "vertex indices"), f"{src}: {lid}.vertices",
+                      shape=(None,), expected="a list of >= 3 vertex indices")
+        uv = numbers(_field(entry, "uv", f"{src}: {lid}", "[[u, v], ...]"), f"{src}: {lid}.uv",
+                     shape=(None, 2), expected="one [u, v] per listed vertex")
+        if len(idx) < 3 or not (idx == np.round(idx)).all():
             raise LashgenError(f"{src}: {lid}.vertices: must be a list of >= 3 vertex indices")
+        idx = idx.astype(np.int64)
         if idx.min() < 0 or idx.max() >= len(verts):
             raise LashgenError(f"{src}: {lid}.vertices: indices must be in [0, {len(verts) - 1}]")
         if uv.shape != (len(idx), 2):
@@ -123,8 +124,8 @@ def load_registered_eye(annotation_path, *, mesh_path=None):
             raise LashgenError(str(e)) from None
     meshes = {"skin": Mesh("skin", verts, faces, None, "skin")}
     if ann.get("eyeball_radius") is not None:
-        gaze = np.asarray(ann.get("gaze", [0, 0, 1]), dtype=float)
-        if gaze.shape != (3,) or np.linalg.norm(gaze) == 0:
+        gaze = numbers(ann.get("gaze", [0, 0, 1]), f"{src}: gaze", shape=(3,), expected="[x, y, z]")
+        if np.linalg.norm(gaze) == 0:
             raise LashgenError(f"{src}: gaze: must be a non-zero [x, y, z]")
         m = Morphology(eyeball_radius=radius) if 10.5 <= radius <= 13.5 else Morphology()
         rot = _rotation_z_to(gaze / np.linalg.norm(gaze))
