@@ -104,7 +104,13 @@ def test_transfer_and_resample(work, capsys):
     a, b = read_strands(work / "s0.json"), read_strands(work / "t.json")
     assert len(a) == len(b)
     assert b.lashes[0].params["length"] == pytest.approx(a.lashes[0].params["length"], rel=1e-5)
-    assert np.sign(b.lashes[0].points[-1, 0] - b.lashes[0].points[0, 0]) != 0
+    # rooted on the other eye (a right eye, 30 mm fissure): on its implantation areas
+    from lashgen.eye import load_eye
+
+    other = load_eye(work / "eyeB.json")
+    for lid in ("upper", "lower"):
+        roots = np.array([s.points[0] for s in b.lashes if s.eyelid == lid])
+        assert other.implantation_area(lid).closest(roots)[2].max() < 1e-4, lid
     code, err = run(["transfer", "--strands", work / "s0.json", "--to-eye", work / "eyeB.json", "--out",
                      work / "t2.ply", "--mode", "sample", "--seed", "3", "--params-out", work / "tp.json"], capsys)
     assert code == 0 and len(read_strands(work / "t2.ply")) == 215

@@ -42,7 +42,8 @@ def test_matte_agrees_with_the_rgb_render(mi, eye, lashes, studio, tmp_path):
     last bit from build to build (summed in parallel), and in 1 of 4 fresh processes under
     load the second scene rendered with partly other noise (145 pixels off by more than
     the 0.08 threshold below), which gave 0.968 instead of 0.996 near the matte. Measured
-    with one scene: the same images in 4 of 4 fresh processes under load."""
+    with one scene in 8 fresh processes under load: 0.9961-0.9965 (in one the build itself
+    came out different, and both images with it)."""
     white = lashes.subset(np.ones(len(lashes), bool))
     white.albedo[:] = 0.95
     cam = studio.cameras_at(200, 150)[0]
