@@ -57,7 +57,7 @@ def test_fitted_radius_and_albedo_match_the_truth(fitted):
     # this capture (640x480, 2 views, 30 iterations at 4 spp, 216 lashes, all seen) measured
     # radius error 8.9 % / 22.4 % and 10.5 % / 25.4 % (median / p90) in two runs (renders are
     # not bit-reproducible, so runs differ), albedo error 0.019 median both times (absolute
-    # linear RGB; the start, 0.02 mm and 0.1, is ~40 % and ~0.08 off): bounds ~1.25x the
+    # linear RGB; the start, 0.02 mm and 0.1, is 26 % and 0.080 off): bounds ~1.25x the
     # worse run. docs/fit-appearance.md's targets (10 % / 25 %) hold at 1024x768 and above.
     assert np.median(radius_err) < 0.13 and np.percentile(radius_err, 90) < 0.32
     assert np.median(albedo_err) < 0.03
