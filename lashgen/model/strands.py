@@ -14,7 +14,8 @@ Also written and read as polylines with radii:
 - PLY (ASCII): vertices with x, y, z, radius, strand, eyelid (0 upper, 1 lower) and edges
   joining consecutive points of a strand;
 - OBJ: ``v x y z radius`` (the radius in the vertex-weight slot) and one ``l`` line per
-  strand, in an object named ``upper_<i>`` or ``lower_<i>``.
+  strand, in an object named ``upper_<i>`` or ``lower_<i>``;
+- USD (with usd-core): one BasisCurves prim per eyelid, see ``lashgen.model.usd``.
 """
 
 from dataclasses import dataclass, field
@@ -265,36 +266,6 @@ def _read_obj(path):
     return Strands(out)
 
 
-def _read_usd(path):
-    try:
-        from pxr import Usd, UsdGeom
-    except ImportError:
-        raise LashgenError(f"{path}: reading USD needs usd-core (pip install usd-core)") from None
-    stage = Usd.Stage.Open(str(path))
-    if stage is None:
-        raise LashgenError(f"{path}: cannot open USD stage")
-    scale = UsdGeom.GetStageMetersPerUnit(stage) * 1000.0  # to mm
-    out = []
-    for prim in stage.Traverse():
-        if not prim.IsA(UsdGeom.BasisCurves) and not prim.IsA(UsdGeom.Curves):
-            continue
-        curves = UsdGeom.Curves(prim)
-        pts = np.asarray(curves.GetPointsAttr().Get(), dtype=np.float64) * scale
-        counts = np.asarray(curves.GetCurveVertexCountsAttr().Get(), dtype=int)
-        widths = curves.GetWidthsAttr().Get()
-        widths = None if widths is None else np.asarray(widths, dtype=np.float64) * scale
-        lid = "lower" if "lower" in prim.GetName().lower() else "upper"
-        start = 0
-        for c in counts:
-            p = pts[start:start + c]
-            r = None
-            if widths is not None and len(widths) == len(pts):
-                r = widths[start:start + c] / 2.0  # USD widths are diameters
-            out.append(Strand(lid, p, r))
-            start += c
-    return Strands(out)
-
-
 def read_strands(path):
     """Strands from a .json, .ply, .obj (or .usd* with usd-core) file."""
     path = Path(path)
@@ -309,13 +280,21 @@ def read_strands(path):
         return _read_ply(path)
     if suffix == ".obj":
         return _read_obj(path)
-    return _read_usd(path)
+    from lashgen.model.usd import read_usd
+
+    return read_usd(path)
 
 
-def write_strands(strands, path):
-    """Write strands as JSON, PLY or OBJ (by extension), atomically."""
+def write_strands(strands, path, *, meshes=None):
+    """Write strands as JSON, PLY, OBJ or USD (by extension), atomically. ``meshes`` (an
+    eye region's meshes) go into USD files only (see ``lashgen.model.usd``)."""
     path = Path(path)
     suffix = path.suffix.lower()
+    if suffix in (".usd", ".usda", ".usdc"):
+        from lashgen.model.usd import write_usd
+
+        write_usd(strands, path, meshes=meshes)
+        return
     if suffix == ".json":
         text = json.dumps(strands.to_dict(), separators=(",", ":")) + "\n"
     elif suffix == ".ply":
@@ -323,7 +302,7 @@ def write_strands(strands, path):
     elif suffix == ".obj":
         text = _obj_text(strands)
     else:
-        raise LashgenError(f"{path}: cannot write strands as '{suffix}' (use .json, .ply or .obj)")
+        raise LashgenError(f"{path}: cannot write strands as '{suffix}' (use {', '.join(SUFFIXES)})")
     atomic_write_text(path, text)
 
 
