@@ -1,0 +1,233 @@
+"""Progressive Mitsuba preview of the edited lashes, in a worker process.
+
+The server submits a job per change (parameters, seed, eye); the worker keeps only the
+newest. It renders the studio rig's camera in passes of growing sample count (a quick
+low-spp image first), averages them and sends a PNG after each pass; before every pass it
+looks for a newer job and, if there is one, drops the current one (cancellation between
+passes). Eye-region shapes and lights are built once per eye and reused by every scene;
+Mitsuba's kernel cache lets later renders skip compilation.
+
+The worker is a separate process so that rendering never holds the server's GIL, and so
+that the server process itself never imports mitsuba.
+"""
+
+import multiprocessing as mp
+import os
+import queue
+import tempfile
+import threading
+import time
+import traceback
+
+PASSES = (2, 6, 24, 96)  # samples per pixel of each pass; the image after a pass averages all so far
+CHUNK_SPP = 8  # a pass renders in chunks of at most this many spp, looking for newer jobs between them
+DEFAULT_SIZE = (320, 240)
+MAX_DEPTH = 6
+STOP = "stop"
+
+
+class _Scenes:
+    """Mitsuba objects of the preview, built in the worker: eye shapes per eye key, the
+    rig's emitters, the camera."""
+
+    def __init__(self, mi, rig_name, size):
+        from lashgen.render.rigs import load_rig
+        from lashgen.render.scene import Look, light_dicts
+
+        self.mi = mi
+        rig = load_rig(rig_name)
+        self.camera = rig.cameras_at(*size)[0]
+        self.look = Look()
+        self.emitters = {k: mi.load_dict(v) for k, v in light_dicts(mi, rig.lights, rig.target).items()}
+        self.eyes = {}  # key -> (EyeRegion, {name: mitsuba mesh})
+        self.exposure = {}  # key -> exposure scale, fixed per eye so refinements keep their brightness
+        self.workdir = tempfile.mkdtemp(prefix="lashgen-preview-")
+
+    def add_eye(self, key, eye):
+        from lashgen.render.scene import material_dicts, mesh_shape
+
+        mats = material_dicts(self.mi, self.look)
+        shapes = {f"eye_{name}": mesh_shape(self.mi, mesh, mats[mesh.material]) for name, mesh in eye.meshes.items()}
+        self.eyes = {key: (eye, shapes)}  # one eye at a time
+
+    def scene(self, key, lashes):
+        from lashgen.render.scene import LASH_SAMPLES, lash_bsdf, lash_segment_colours, sensor_dict, \
+            write_lash_curves
+        import numpy as np
+
+        mi = self.mi
+        eye, shapes = self.eyes[key]
+        d = {"type": "scene", "integrator": {"type": "path", "max_depth": MAX_DEPTH},
+             "sensor": sensor_dict(mi, self.camera, spp=PASSES[0])}
+        d.update(self.emitters)
+        d.update(shapes)
+        if len(lashes):
+            path = os.path.join(self.workdir, "lashes.txt")
+            write_lash_curves(lashes, path, sentinel=eye.eyeball_center)
+            rows = lash_segment_colours(lashes, self.look)
+            rows = np.concatenate([rows, np.repeat(rows[-1:], LASH_SAMPLES - 1, axis=0)])
+            d["lashes"] = {"type": "bsplinecurve", "filename": path, "bsdf": lash_bsdf(mi, self.look, rows)}
+        return mi.load_dict(d)
+
+
+def _encode_png(linear):
+    import cv2
+    import numpy as np
+
+    from lashgen.image import to_png8
+
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(to_png8(linear)[..., ::-1]))
+    return buf.tobytes()
+
+
+def _chunks(spp):
+    """Split a pass of ``spp`` samples per pixel into chunks of at most CHUNK_SPP."""
+    n = -(-spp // CHUNK_SPP)
+    return [spp // n + (1 if i < spp % n else 0) for i in range(n)]
+
+
+def _latest(jobs, job=None):
+    """The newest job in the queue (or ``job`` when the queue is empty); STOP wins."""
+    while True:
+        try:
+            job = jobs.get_nowait()
+        except queue.Empty:
+            return job
+        if job == STOP:
+            return STOP
+
+
+def _worker(jobs, results, size, rig_name, variant):  # runs in the worker process
+    try:
+        import numpy as np
+
+        from lashgen.image import auto_exposure
+        from lashgen.model import LashSetParams, sample_lashes
+        from lashgen.render.backend import mitsuba
+
+        mi = mitsuba(variant)
+        scenes = _Scenes(mi, rig_name, size)
+        results.put(("ready", time.time()))
+    except Exception as e:  # noqa: BLE001 - reported to the server, shown on the page
+        results.put(("failed", f"preview renderer could not start: {e}"))
+        return
+    job = None
+    while True:
+        job = job if job is not None else jobs.get()
+        job = _latest(jobs, job)
+        if job == STOP:
+            return
+        current, job = job, None
+        try:
+            if current.get("eye") is not None:
+                scenes.add_eye(current["eye_key"], current["eye"])
+            eye = scenes.eyes[current["eye_key"]][0]
+            lashes = sample_lashes(LashSetParams.from_dict(current["params"]), eye, current["seed"])
+            scene = scenes.scene(current["eye_key"], lashes)
+            built = time.time() - current["submitted"]
+            acc, total, chunk = None, 0, 0
+            for spp in PASSES:
+                for part in _chunks(spp):
+                    if total:
+                        job = _latest(jobs)
+                        if job is not None:  # a newer edit: drop this one
+                            break
+                    img = np.asarray(mi.render(scene, spp=part, seed=chunk), dtype=np.float64)
+                    chunk += 1
+                    acc = img * part if acc is None else acc + img * part
+                    total += part
+                if job is not None:
+                    break
+                mean = acc / total
+                if current["eye_key"] not in scenes.exposure:
+                    scenes.exposure[current["eye_key"]] = auto_exposure(mean)
+                png = _encode_png(mean * scenes.exposure[current["eye_key"]])
+                results.put(("image", current["version"], total, png, time.time() - current["submitted"], built))
+        except Exception as e:  # noqa: BLE001
+            results.put(("error", current["version"], f"{type(e).__name__}: {e}",
+                         traceback.format_exc(limit=3)))
+
+
+class PreviewRenderer:
+    """Server side of the preview: submit jobs, wait for images.
+
+    size : (width, height) pixels; rig : rig name or file; variant : Mitsuba variant or None
+    """
+
+    def __init__(self, *, size=DEFAULT_SIZE, rig="studio", variant=None):
+        ctx = mp.get_context("spawn")
+        self.jobs, self.results = ctx.Queue(), ctx.Queue()
+        self.process = ctx.Process(target=_worker, args=(self.jobs, self.results, tuple(size), rig, variant),
+                                   daemon=True, name="lashgen-preview")
+        self.process.start()
+        self.size = tuple(size)
+        self.cond = threading.Condition()
+        self.latest = None  # {"version", "spp", "png", "seconds"}
+        self.error = None  # (version, message)
+        self.status = "starting"
+        self._sent_eye = None
+        self._closed = False
+        self._reader = threading.Thread(target=self._read, daemon=True, name="lashgen-preview-results")
+        self._reader.start()
+
+    def _read(self):
+        while not self._closed:
+            try:
+                msg = self.results.get(timeout=0.5)
+            except queue.Empty:
+                if not self.process.is_alive() and self.status != "failed":
+                    with self.cond:
+                        self.status, self.error = "failed", (-1, "preview renderer stopped")
+                        self.cond.notify_all()
+                continue
+            except (EOFError, OSError):
+                return
+            with self.cond:
+                if msg[0] == "ready":
+                    self.status = "ready"
+                elif msg[0] == "failed":
+                    self.status, self.error = "failed", (-1, msg[1])
+                elif msg[0] == "image":
+                    _, version, spp, png, seconds, built = msg
+                    if self.latest is None or version >= self.latest["version"]:
+                        self.latest = {"version": version, "spp": spp, "png": png, "seconds": seconds,
+                                       "build_seconds": built}
+                elif msg[0] == "error":
+                    self.error = (msg[1], msg[2])
+                self.cond.notify_all()
+
+    def submit(self, version, params, seed, eye_key, eye):
+        """Ask for a preview of this state; ``params`` is a parameter-file dict. The eye
+        region is sent only when its key changed."""
+        job = {"version": int(version), "params": params, "seed": int(seed), "eye_key": eye_key,
+               "eye": None if eye_key == self._sent_eye else eye, "submitted": time.time()}
+        self._sent_eye = eye_key
+        self.jobs.put(job)
+
+    def wait(self, version, spp=0, *, timeout=10.0):
+        """The newest image once it is of a newer version, or of ``version`` with more than
+        ``spp`` samples per pixel; None on timeout. Returns (image dict or None, error)."""
+
+        def ready():
+            img = self.latest
+            newer = img is not None and (img["version"] > version or (img["version"] == version and img["spp"] > spp))
+            failed = self.error is not None and self.error[0] in (-1, version)
+            return newer or failed or self._closed
+
+        with self.cond:
+            self.cond.wait_for(ready, timeout=timeout)
+            img = self.latest
+            ok = img is not None and (img["version"] > version or (img["version"] == version and img["spp"] > spp))
+            err = self.error if self.error is not None and self.error[0] in (-1, version) else None
+            return (img if ok else None), (None if err is None else err[1])
+
+    def close(self):
+        self._closed = True
+        try:
+            self.jobs.put(STOP)
+        except (OSError, ValueError):
+            pass
+        self.process.join(timeout=3)
+        if self.process.is_alive():
+            self.process.terminate()
+            self.process.join(timeout=2)
