@@ -4,7 +4,7 @@
 import * as THREE from 'three';
 import { OrbitControls } from '/static/vendor/OrbitControls.js';
 
-const editor = { ready: false, state: null, schema: null, timings: [], bench: false, drawn: 0, errors: [] };
+const editor = { ready: false, busy: false, state: null, schema: null, timings: [], bench: false, drawn: 0, errors: [] };
 window.lashEditor = editor;
 
 const $ = (sel) => document.querySelector(sel);
@@ -49,7 +49,7 @@ function send(path, body, { key = null, headers = {}, raw = false } = {}) {
 
 async function pump() {
   if (busy) return;
-  busy = true;
+  busy = editor.busy = true;
   while (queue.length) {
     const item = queue.shift();
     try {
@@ -65,13 +65,13 @@ async function pump() {
       message(`request failed: ${e}`, true);
     }
   }
-  busy = false;
+  busy = editor.busy = false;
 }
 
 function refused(data) {
   message(data.error, true);
   showFieldError(data.field || '', data.error);
-  updateUI(); // back to the last good state
+  updateUI(true); // back to the last good state, in the field being typed in too
 }
 
 function applyChange(data, item, t1) {
@@ -227,7 +227,7 @@ const xOf = (j, n, W) => PL + (W - PL - PR) * j / (n - 1);
 const yOf = (v, d) => PT + (H - PT - PB) * (1 - (v - d[0]) / (d[1] - d[0]));
 const vOf = (y, d) => d[0] + (1 - (y - PT) / (H - PT - PB)) * (d[1] - d[0]);
 
-function renderChart(chart) {
+function renderChart(chart, force = false) {
   const values = chart.drag ? chart.values : profileValues(chart.lid, chart.name, chart.kind).slice();
   chart.values = values;
   if (!chart.drag) chart.domain = chartDomain(chart, values);
@@ -241,7 +241,7 @@ function renderChart(chart) {
   chart.yTop.textContent = fmt(d[1]);
   chart.yBot.textContent = fmt(d[0]);
   chart.inputs.forEach((input, j) => {
-    if (document.activeElement !== input || chart.drag) input.value = fmt(values[j]);
+    if (force || document.activeElement !== input || chart.drag) input.value = fmt(values[j]);
   });
 }
 
@@ -367,12 +367,12 @@ function buildSide() {
   });
 }
 
-function updateUI() {
+function updateUI(force = false) {
   const s = editor.state;
-  for (const chart of charts.values()) renderChart(chart);
+  for (const chart of charts.values()) renderChart(chart, force);
   $('#undo').disabled = !s.can_undo;
   $('#redo').disabled = !s.can_redo;
-  if (document.activeElement !== $('#seed')) $('#seed').value = s.seed;
+  if (force || document.activeElement !== $('#seed')) $('#seed').value = s.seed;
   const m = s.morphology;
   for (const [field, sl] of Object.entries(sliders)) {
     sl.input.disabled = !m;
