@@ -6,6 +6,7 @@ import { OrbitControls } from '/static/vendor/OrbitControls.js';
 
 const editor = { ready: false, busy: false, state: null, schema: null, timings: [], bench: false, drawn: 0, errors: [] };
 window.lashEditor = editor;
+editor.send = (path, body) => send(path, body); // for the benchmark (tools/bench_edit.py)
 
 const $ = (sel) => document.querySelector(sel);
 const SVG_NS = 'http://www.w3.org/2000/svg';
@@ -534,7 +535,7 @@ async function previewLoop() {
     if (url) URL.revokeObjectURL(url);
     url = URL.createObjectURL(blob);
     $('#preview').src = url;
-    editor.preview = { version, spp, seconds };
+    editor.preview = { version, spp, seconds, t: performance.now() };
     const stale = version < editor.state.version ? ' (newer edit rendering)' : '';
     status.textContent = `Mitsuba preview: ${spp} spp, ${seconds.toFixed(2)} s${stale}`;
   }
