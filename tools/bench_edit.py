@@ -116,11 +116,14 @@ def main(argv=None):
             page.goto(url)
             page.wait_for_function("window.lashEditor && window.lashEditor.ready", timeout=60000)
             page_ready = time.time() - t_start
+            print(f"page ready after {page_ready:.1f} s; waiting for the first preview", file=sys.stderr, flush=True)
             page.wait_for_function("window.lashEditor.preview && window.lashEditor.preview.version === 0",
-                                   timeout=300000, polling=100)
+                                   timeout=1200000, polling=100)
             cold = time.time() - t_start
+            print(f"first preview after {cold:.1f} s; timing {args.edits} edits", file=sys.stderr, flush=True)
             page.evaluate("window.lashEditor.bench = true")
             geo = page.evaluate(GEOMETRY_JS.replace("({n})", "({n})"), {"n": args.edits})
+            print(f"timing {args.previews} previews", file=sys.stderr, flush=True)
             prev = page.evaluate(PREVIEW_JS, {"k": args.previews, "timeout": 60000})
             browser.close()
     finally:

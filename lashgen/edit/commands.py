@@ -40,6 +40,12 @@ def cmd_edit(args):
         preview = PreviewRenderer(size=_size(args.preview_size), rig=args.rig, variant=getattr(args, "variant", None))
     server = serve(session, host=args.host, port=args.port, preview=preview, quiet=not args.verbose)
     print(f"lashgen edit: serving {server.url} (Ctrl-C stops)", file=sys.stderr, flush=True)
+    import signal
+
+    def stop(signum, frame):  # a terminated editor stops its preview worker too
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, stop)
     if not args.no_browser:
         import webbrowser
 

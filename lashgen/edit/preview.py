@@ -20,7 +20,7 @@ import time
 import traceback
 
 PASSES = (2, 6, 24, 96)  # samples per pixel of each pass; the image after a pass averages all so far
-CHUNK_SPP = 8  # a pass renders in chunks of at most this many spp, looking for newer jobs between them
+CHUNK_SPP = 2  # a pass renders in chunks of at most this many spp, looking for newer jobs between them
 DEFAULT_SIZE = (320, 240)
 MAX_DEPTH = 6
 STOP = "stop"
@@ -111,9 +111,15 @@ def _worker(jobs, results, size, rig_name, variant):  # runs in the worker proce
     except Exception as e:  # noqa: BLE001 - reported to the server, shown on the page
         results.put(("failed", f"preview renderer could not start: {e}"))
         return
+    parent = os.getppid()
     job = None
     while True:
-        job = job if job is not None else jobs.get()
+        while job is None:
+            try:
+                job = jobs.get(timeout=1.0)
+            except queue.Empty:
+                if os.getppid() != parent:  # the server is gone
+                    return
         job = _latest(jobs, job)
         if job == STOP:
             return
