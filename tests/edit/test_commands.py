@@ -28,3 +28,12 @@ def test_export_needs_exactly_one_source(tmp_path, capsys):
     assert main(["export", "--out", str(tmp_path / "x.usd")]) == 2
     assert "exactly one of --params" in capsys.readouterr().err
     assert main(["export", "--params", "default", "--out", str(tmp_path / "x.abc")]) == 2
+
+
+def test_edit_refuses_bad_options_before_serving(tmp_path, capsys):
+    assert main(["edit", "--no-browser", "--no-preview", "--port", "70000"]) == 2
+    assert "--port" in capsys.readouterr().err
+    bad = tmp_path / "p.json"
+    bad.write_text('{"version": 3}')
+    assert main(["edit", "--no-browser", "--no-preview", "--params", str(bad)]) == 2
+    assert "version" in capsys.readouterr().err

@@ -221,7 +221,8 @@ function chartDomain(chart, values) {
   if (chart.name === 'density' || chart.kind === 'std') lo = Math.min(lo, 0);
   if (hi - lo < 1e-9) { hi += 1; lo -= 1; }
   const pad = 0.08 * (hi - lo);
-  return [lo - pad, hi + pad];
+  const floor = lo >= 0 && (chart.name === 'density' || chart.kind === 'std') ? 0 : -Infinity;
+  return [Math.max(lo - pad, floor), hi + pad];
 }
 
 const xOf = (j, n, W) => PL + (W - PL - PR) * j / (n - 1);
