@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from lashgen.errors import LashgenError
+from lashgen.validate import points_mm
 
 EYELIDS = ("upper", "lower")
 USD_SUFFIXES = (".usd", ".usda", ".usdc")
@@ -168,13 +169,15 @@ def read_usd(path):
         raw = curves.GetPointsAttr().Get()
         if raw is None:
             continue
-        pts = np.asarray(raw, dtype=np.float64) * scale
-        counts = np.asarray(curves.GetCurveVertexCountsAttr().Get(), dtype=int)
-        if counts.sum() != len(pts):
+        pts = points_mm(np.asarray(raw, dtype=np.float64).reshape(-1, 3) * scale, f"{path}: {prim.GetPath()}.points")
+        counts = np.asarray(curves.GetCurveVertexCountsAttr().Get() or [], dtype=int)
+        if (counts < 1).any() or counts.sum() != len(pts):
             raise LashgenError(f"{path}: {prim.GetPath()}: curveVertexCounts add up to {counts.sum()}, "
                                f"not the {len(pts)} points")
         widths = curves.GetWidthsAttr().Get()
         widths = None if widths is None else np.asarray(widths, dtype=np.float64) * scale
+        if widths is not None and not (np.isfinite(widths).all() and (widths > 0).all()):
+            widths = None  # unusable widths: geometry only
         api = UsdGeom.PrimvarsAPI(prim)
         fallback = 1 if "lower" in prim.GetName().lower() else 0
         lid_codes = np.full(len(counts), fallback)
