@@ -19,7 +19,7 @@ import threading
 import time
 import traceback
 
-PASSES = (2, 6, 24, 96)  # samples per pixel of each pass; the image after a pass averages all so far
+PASSES = (1, 3, 12, 48, 64)  # samples per pixel of each pass; the image after a pass averages all so far
 CHUNK_SPP = 2  # a pass renders in chunks of at most this many spp, looking for newer jobs between them
 DEFAULT_SIZE = (320, 240)
 MAX_DEPTH = 6

@@ -28,7 +28,7 @@ def test_the_preview_refines_and_a_newer_job_replaces_the_running_one():
         # once version 1 is shown, version 0 never comes back
         first = next(i for i, (v, _) in enumerate(seen) if v == 1)
         assert all(v == 1 for v, _ in seen[first:])
-        # refinement passes grow: 2, 8, 32, 128 spp
+        # refinement passes grow: 1, 4, 16, 64, 128 spp
         counts = [s for _, s in seen[first:]]
         assert counts == sorted(set(counts)) and set(counts) <= set(np.cumsum(PASSES).tolist())
         import cv2
