@@ -13,6 +13,10 @@ Chromium, WebGL on SwiftShader) and, from inside the page:
   is shown in the page (low spp), after the renderer has warmed up; the server start to
   first image (cold: Mitsuba import, textures, kernel compilation) is reported apart.
 
+- preview cost: the first preview's two steps (scene build; 1-spp render and PNG) run in
+  this process, timed in CPU seconds of all threads as well as wall seconds, which tells
+  what they cost apart from the machine's load.
+
 Prints medians and 90th percentiles with the machine's load average, and writes JSON.
 
     python tools/bench_edit.py [--edits 40] [--previews 5] [--out bench_edit.json]
@@ -79,6 +83,35 @@ async ({k, timeout}) => {
 """
 
 
+def preview_cpu(size, repeats):
+    """CPU seconds (all threads, ``time.process_time``) and wall seconds of the first preview
+    image's two steps as the worker does them: build the scene of a new lash set, then
+    render 1 spp and encode the PNG. Medians of ``repeats`` after a warm-up."""
+    from lashgen.edit.preview import PASSES, _Scenes, _encode_png
+    from lashgen.eye import default_eye
+    from lashgen.model import default_params, sample_lashes
+    from lashgen.render.backend import mitsuba
+
+    mi = mitsuba()
+    scenes = _Scenes(mi, "studio", size)
+    eye = default_eye()
+    scenes.add_eye(0, eye)
+    params = default_params()
+    mi.render(scenes.scene(0, sample_lashes(params, eye, 0)), spp=PASSES[0])
+    rows = []
+    for i in range(repeats):
+        w0, c0 = time.perf_counter(), time.process_time()
+        scene = scenes.scene(0, sample_lashes(params, eye, i + 1))
+        w1, c1 = time.perf_counter(), time.process_time()
+        _encode_png(np.asarray(mi.render(scene, spp=PASSES[0], seed=i)) * 3.0)
+        w2, c2 = time.perf_counter(), time.process_time()
+        rows.append((c1 - c0, c2 - c1, w1 - w0, w2 - w1))
+    m = np.median(np.asarray(rows), axis=0)
+    return {"build_cpu_s": round(float(m[0]), 3), "render_png_cpu_s": round(float(m[1]), 3),
+            "build_wall_s": round(float(m[2]), 3), "render_png_wall_s": round(float(m[3]), 3),
+            "spp": PASSES[0], "n": repeats}
+
+
 def stats(values):
     a = np.asarray([v for v in values if v is not None], dtype=float)
     if not len(a):
@@ -92,6 +125,9 @@ def main(argv=None):
     ap.add_argument("--edits", type=int, default=40)
     ap.add_argument("--previews", type=int, default=5)
     ap.add_argument("--preview-size", default="320x240")
+    ap.add_argument("--cpu-repeats", type=int, default=6,
+                    help="also time the first preview's scene build and 1-spp render in this process, "
+                         "CPU and wall seconds (0: skip)")
     ap.add_argument("--out", help="write the results as JSON here")
     args = ap.parse_args(argv)
     from playwright.sync_api import sync_playwright
@@ -129,6 +165,8 @@ def main(argv=None):
     finally:
         proc.terminate()
         proc.wait(timeout=10)
+    size = tuple(int(x) for x in args.preview_size.split("x"))
+    cpu = preview_cpu(size, args.cpu_repeats) if args.cpu_repeats else None
     load_after = os.getloadavg()
     result = {
         "machine": {"cpus": os.cpu_count(), "load_before": [round(x, 2) for x in load_before],
@@ -140,6 +178,7 @@ def main(argv=None):
         "first_preview_ms": stats([p["ms"] for p in prev]),
         "first_preview_server_s": stats([p["server_s"] for p in prev]),
         "first_preview_spp": sorted({p["spp"] for p in prev if p["spp"] is not None}),
+        "first_preview_cost": cpu,
         "preview_size": args.preview_size, "console_errors": errors,
     }
     text = json.dumps(result, indent=1)
