@@ -221,7 +221,9 @@ function chartDomain(chart, values) {
   if (chart.name === 'density' || chart.kind === 'std') lo = Math.min(lo, 0);
   if (hi - lo < 1e-9) { hi += 1; lo -= 1; }
   const pad = 0.08 * (hi - lo);
-  const floor = lo >= 0 && (chart.name === 'density' || chart.kind === 'std') ? 0 : -Infinity;
+  // never below what a value can be: 0 for densities and spreads, the physical limit for means
+  const limit = chart.name === 'density' || chart.kind === 'std' ? 0 : editor.schema.mean_limits[chart.name][0];
+  const floor = lo >= limit ? limit : -Infinity;
   return [Math.max(lo - pad, floor), hi + pad];
 }
 
@@ -243,7 +245,10 @@ function renderChart(chart, force = false) {
   chart.yTop.textContent = fmt(d[1]);
   chart.yBot.textContent = fmt(d[0]);
   chart.inputs.forEach((input, j) => {
-    if (force || document.activeElement !== input || chart.drag) input.value = fmt(values[j]);
+    if (force || document.activeElement !== input || chart.drag) {
+      input.value = fmt(values[j]);
+      input.title = `control point ${j + 1}: ${values[j]} (calibrated range [${fmt(chart.lo[j])}, ${fmt(chart.hi[j])}])`;
+    }
   });
 }
 
