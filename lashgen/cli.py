@@ -7,6 +7,7 @@ from pathlib import Path
 
 from lashgen.errors import LashgenError
 from lashgen.fileio import pretty_json
+from lashgen.model.params import LASH_MODELS
 
 
 def _eye(args):
@@ -227,7 +228,7 @@ def build_parser():
     sp.add_argument("--spp", type=int, help="samples per pixel (default 64)")
     sp.add_argument("--workers", type=int, default=1, help="render processes (each gets cores / workers threads)")
     sp.add_argument("--config", help="JSON config with the randomisation ranges (see --print-config)")
-    sp.add_argument("--lash-model", choices=["hair", "diffuse"], help="lash appearance model (default hair)")
+    sp.add_argument("--lash-model", choices=LASH_MODELS, help="lash appearance model (default hair)")
     sp.add_argument("--exr", action="store_true", help="also write the linear RGB as EXR")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
     sp.add_argument("--print-config", action="store_true", help="print the default config and exit")
@@ -247,7 +248,7 @@ def build_parser():
     sp.add_argument("--width", type=int)
     sp.add_argument("--height", type=int)
     sp.add_argument("--spp", type=int)
-    sp.add_argument("--lash-model", choices=["hair", "diffuse"])
+    sp.add_argument("--lash-model", choices=LASH_MODELS)
     sp.add_argument("--exr", action="store_true")
     sp.set_defaults(func=cmd_render, config=None)
 
@@ -256,7 +257,7 @@ def build_parser():
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--resolution", help="WIDTHxHEIGHT (default 2048x1536: in-focus lashes ~4 px wide)")
     sp.add_argument("--spp", type=int, default=64)
-    sp.add_argument("--lash-model", choices=["hair", "diffuse"], default="hair")
+    sp.add_argument("--lash-model", choices=LASH_MODELS, default="hair")
     sp.add_argument("--rig", default="capture12")
     sp.add_argument("--eye", help=eye_help + " (default: a random morphology from the seed)")
     sp.add_argument("--params", help="parameter file (default: a random person from the seed)")
@@ -274,7 +275,7 @@ def build_parser():
     sp.add_argument("--out", required=True, help="output strands file with radius and colour per point")
     sp.add_argument("--strands", help="lash geometry (default: CAPTURE/strands.json)")
     sp.add_argument("--report", help="per-view report (default: <out stem>.report.json)")
-    sp.add_argument("--model", choices=["diffuse", "hair"], default="diffuse",
+    sp.add_argument("--model", choices=LASH_MODELS, default="diffuse",
                     help="diffuse: albedo per view, darkest views kept; hair: melanin of Mitsuba's hair BSDF")
     sp.add_argument("--views", nargs="*", help="view names to use (default: all)")
     sp.add_argument("--views-per-iteration", type=int, default=0, help="views sampled per iteration (0: all)")

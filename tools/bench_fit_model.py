@@ -35,6 +35,7 @@ from lashgen.estimate.setparams import (density_standard_errors, estimate_params
                                    smoothed_density)
 from lashgen.estimate.synthetic import arc_points, defective_strands  # noqa: E402
 from lashgen.model import Strands, default_params, default_prior, sample_lashes  # noqa: E402
+from lashgen.model.lash import arc_yz  # noqa: E402
 from lashgen.model.params import INDEX, LIDS  # noqa: E402
 from lashgen.model.profiles import evaluate  # noqa: E402
 
@@ -53,17 +54,11 @@ UNIT = {"u": "mm along lid", "v": "mm", "length": "%", "curvature": "deg/mm", "y
 def curve_error(fit, lashes, length):
     """RMS distance (mm) of each true lash (its visible part) to its fitted arc."""
     pts, _ = arc_points(lashes, np.zeros(len(lashes)), length, 24)
-    roots, frames = np.empty((len(fit), 3)), np.empty((len(fit), 3, 3))
-    eye = default_eye()
-    for i, lid in enumerate(LIDS):
-        sel = fit.eyelid == i
-        roots[sel], frames[sel] = eye.implantation_area(lid).lookup(fit.u[sel], fit.v[sel])
+    roots, frames = default_eye().lookup(fit.eyelid, fit.u, fit.v)
     m = model_frames(frames, fit.yaw, fit.pitch, fit.roll)
     q = np.matmul(pts - roots[:, None], m)
     k = np.radians(fit.curvature)
     s = closest_arc_length(q, k, fit.length)
-    from lashgen.estimate.lashfit import arc_yz
-
     y, z = arc_yz(s, k[:, None])
     d2 = q[..., 0] ** 2 + (q[..., 1] - y) ** 2 + (q[..., 2] - z) ** 2
     return np.sqrt(d2.mean(axis=1))

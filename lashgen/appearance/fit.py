@@ -26,10 +26,10 @@ import numpy as np
 
 from lashgen.errors import LashgenError
 from lashgen.model.lashset import LID_CODE
-from lashgen.model.params import LIDS
-from lashgen.model.profiles import N_CONTROL
+from lashgen.model.params import LASH_MODELS, LIDS
+from lashgen.model.prior import melanin_sigma_a
+from lashgen.model.profiles import N_CONTROL, hat_basis
 
-MODELS = ("diffuse", "hair")
 POINTS = 16  # centre-line points per lash in the fit (15 curve segments)
 EVAL_PIXELS = 200_000  # pixels per view for the final residual and noise floor
 SHADOW_STRIDE = 2  # lash shadows are soft: their ratio is rendered on every 2nd pixel
@@ -86,8 +86,8 @@ class AppearanceSettings:
     colour_beta1: float | None = None
 
     def __post_init__(self):
-        if self.model not in MODELS:
-            raise LashgenError(f"--model: {self.model!r} is not one of {', '.join(MODELS)}")
+        if self.model not in LASH_MODELS:
+            raise LashgenError(f"--model: {self.model!r} is not one of {', '.join(LASH_MODELS)}")
         if self.photo_indirect is None:
             self.photo_indirect = self.model == "hair"
         if self.colour_beta1 is None:
@@ -199,7 +199,7 @@ def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False
     then scores that state (e.g. the truth of a synthetic capture: the best residual a fit
     can reach with these backgrounds)."""
     from lashgen.appearance.inpaint import inpaint, lash_mask
-    from lashgen.appearance.render_fit import (FitLashes, SparseView, melanin_rows_to_sigma, sigma_grad_to_melanin,
+    from lashgen.appearance.render_fit import (FitLashes, SparseView, sigma_grad_to_melanin,
                                         texture_tensor)
     from lashgen.capture import Capture, strands_in_views
     from lashgen.model import read_strands
@@ -541,9 +541,8 @@ def _rows(lashes, colour, model, view, info):
     if model == "diffuse":
         rows = lashes.rows(colour[view])
     else:
-        from lashgen.appearance.render_fit import melanin_rows_to_sigma
-
-        rows = melanin_rows_to_sigma(lashes.rows(colour))
+        melanin = lashes.rows(colour)
+        rows = melanin_sigma_a(melanin[:, 0], melanin[:, 1])
     if info.sentinel is not None:
         rows = np.concatenate([rows, np.repeat(rows[-1:], lashes.segments, axis=0)])
     return rows
@@ -602,7 +601,6 @@ def _build_fit_scene(mi, cap_dir, cap, views, lashes, radius, colour, s):
 def write_result(result, strands_path, out_path, *, report_path=None):
     """The fitted strands (same lashes, same order) with radius and albedo / melanin per
     point from the profiles, and the per-view report beside it."""
-    from lashgen.appearance.render_fit import profile_matrix
     from lashgen.model import read_strands, write_strands
     from lashgen.model.strands import Strand, Strands
 
@@ -611,7 +609,7 @@ def write_result(result, strands_path, out_path, *, report_path=None):
     for i, s in enumerate(src.lashes):
         seg = np.linalg.norm(np.diff(s.points, axis=0), axis=1)
         t = np.concatenate([[0.0], np.cumsum(seg)]) / max(seg.sum(), 1e-12)
-        w = profile_matrix(t)
+        w = hat_basis(t)
         radius = w @ result.radius[i]
         albedo = w @ result.albedo[i] if result.albedo is not None else None
         melanin = w @ result.melanin[i] if result.melanin is not None else None

@@ -27,22 +27,12 @@ Only the pixels near the lashes are rendered (``SparseView``).
 import numpy as np
 
 from lashgen.render.behind import step_past_lashes
-from lashgen.render.curves import bspline_interpolation_matrix
-from lashgen.model.profiles import N_CONTROL, segment_weights
+from lashgen.render.curves import bspline_basis, bspline_interpolation_matrix
+from lashgen.model.profiles import hat_basis
 from lashgen.model.prior import EUMELANIN_SIGMA_A, PHEOMELANIN_SIGMA_A
 
 
 _PHOTO_SKIPS = 2  # lashes a point of the eye may be seen through for its light to be read off the photo
-
-
-def profile_matrix(t):
-    """(len(t), N_CONTROL) weights of a piecewise-linear profile at t in [0, 1]."""
-    index, w = segment_weights(np.asarray(t, dtype=np.float64))
-    m = np.zeros((len(index), N_CONTROL))
-    rows = np.arange(len(index))
-    m[rows, index] = 1 - w
-    m[rows, index + 1] += w
-    return m
 
 
 class FitLashes:
@@ -57,8 +47,8 @@ class FitLashes:
         self.n, self.m = self.points.shape[:2]
         self.to_ctrl = bspline_interpolation_matrix(self.m)  # (M + 2, M): points -> B-spline control points
         self.ctrl_xyz = np.einsum("km,nmd->nkd", self.to_ctrl, self.points)
-        self.ctrl_w = self.to_ctrl @ profile_matrix(np.linspace(0, 1, self.m))  # (M + 2, 6)
-        self.seg_w = profile_matrix((np.arange(self.m - 1) + 0.5) / (self.m - 1))  # (M - 1, 6)
+        self.ctrl_w = self.to_ctrl @ hat_basis(np.linspace(0, 1, self.m))  # (M + 2, 6)
+        self.seg_w = hat_basis((np.arange(self.m - 1) + 0.5) / (self.m - 1))  # (M - 1, 6)
         self.segments = self.m - 1
 
     def control_points(self, radius):
@@ -80,12 +70,9 @@ class FitLashes:
         return np.einsum("kp,nk->np", self.ctrl_w, g_ctrl)
 
 
-def melanin_rows_to_sigma(rows):
-    """(S, 2) eumelanin, pheomelanin -> (S, 3) absorption, as Mitsuba's hair BSDF."""
-    return rows[:, :1] * EUMELANIN_SIGMA_A + rows[:, 1:2] * PHEOMELANIN_SIGMA_A
-
-
 def sigma_grad_to_melanin(g):
+    """Gradient (S, 2) w.r.t. eumelanin, pheomelanin of one (S, 3) w.r.t. the absorption
+    ``lashgen.model.prior.melanin_sigma_a`` makes of them (its adjoint)."""
     return np.stack([g @ EUMELANIN_SIGMA_A, g @ PHEOMELANIN_SIGMA_A], axis=-1)
 
 
@@ -322,7 +309,7 @@ class SparseView:
             lens = np.stack([rho * np.cos(phi), rho * np.sin(phi), np.zeros(m)], axis=1)
             p4 = ctrl[lash[:, None], j[:, None] + np.arange(4)[None]]  # (m, 4, 4)
             pc = np.einsum("ij,mkj->mki", w2c[:, :3], p4[..., :3]) + w2c[:, 3]  # camera coords
-            basis, dbasis = _bspline_basis(v)
+            basis, dbasis = bspline_basis(v)
             c = np.einsum("mk,mkd->md", basis, pc)
             r = np.einsum("mk,mk->m", basis, p4[..., 3])
             dc = np.einsum("mk,mkd->md", dbasis, pc)
@@ -381,11 +368,3 @@ class SparseView:
             value = self._composite(ray, mi.UInt32(flat.astype(np.uint32)), sampler)
             dr.eval(value)
         return np.stack([np.asarray(value[i]) for i in range(3)], axis=1).astype(np.float64)
-
-
-def _bspline_basis(v):
-    """Uniform cubic B-spline basis (m, 4) and its derivative at segment parameters v."""
-    v2, v3 = v * v, v * v * v
-    b = np.stack([-v3 + 3 * v2 - 3 * v + 1, 3 * v3 - 6 * v2 + 4, -3 * v3 + 3 * v2 + 3 * v + 1, v3], axis=1) / 6
-    db = np.stack([-3 * v2 + 6 * v - 3, 9 * v2 - 12 * v, -9 * v2 + 6 * v + 3, 3 * v2], axis=1) / 6
-    return b, db

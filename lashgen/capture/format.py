@@ -20,6 +20,7 @@ import numpy as np
 from lashgen.camera import Camera
 from lashgen.errors import LashgenError
 from lashgen.fileio import read_json, write_json
+from lashgen.model.params import LASH_MODELS
 
 CAPTURE_VERSION = 1
 CAPTURE_FILE = "capture.json"
@@ -186,8 +187,8 @@ class Capture:
         if len(set(names)) != len(names):
             raise LashgenError(f"{file}: views: names must be unique")
         lash_model = d.get("lash_model", "hair")
-        if lash_model not in ("hair", "diffuse"):
-            raise LashgenError(f"{file}: lash_model: {lash_model!r} is not one of hair, diffuse")
+        if lash_model not in LASH_MODELS:
+            raise LashgenError(f"{file}: lash_model: {lash_model!r} is not one of {', '.join(LASH_MODELS)}")
         look = d.get("look", {})  # captures written before the field: the look's defaults
         if not isinstance(look, dict):
             raise LashgenError(f"{file}: look: must be an object")

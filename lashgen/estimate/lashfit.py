@@ -39,9 +39,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from lashgen.model.lash import root_rotation
+from lashgen.model.lash import arc_yz, root_rotation
 from lashgen.model.params import LIDS
-from lashgen.model.profiles import N_CONTROL, segment_weights
+from lashgen.model.profiles import N_CONTROL, hat_basis
 
 THETA = ("u", "v", "length", "curvature", "yaw", "pitch", "roll")
 LENGTH_RANGE = (0.2, 25.0)  # mm: the parameter file's physical limits on length
@@ -135,25 +135,6 @@ class LashFit:
 
 
 # -- arc geometry ------------------------------------------------------------------------
-
-def arc_yz(s, k):
-    """Local (y, z) of the point at arc length s on canonical arcs of curvature k.
-
-    Parameters
-    ----------
-    s : (...) float, mm; k : (...) float, rad/mm (broadcast with s)
-
-    Returns
-    -------
-    y, z : (...) float, mm (the arc starts at the origin along +z and curls to +y)
-    """
-    ks = k * s
-    small = np.abs(ks) < 1e-4
-    k_safe = np.where(np.abs(k) > 0, k, 1.0)
-    z = np.where(small, s * (1 - ks * ks / 6), np.sin(ks) / k_safe)
-    y = np.where(small, 0.5 * ks * s * (1 - ks * ks / 12), 2.0 * np.sin(0.5 * ks) ** 2 / k_safe)
-    return y, z
-
 
 def closest_arc_length(q, k, length):
     """Arc length of the point of each canonical arc nearest to local points q.
@@ -334,17 +315,6 @@ def initial_shape(points, frames):
 
 # -- the fit -----------------------------------------------------------------------------
 
-def _lookup(areas, eyelid, u, v):
-    """Roots, frames and clamped (u, v) on each lash's own implantation area."""
-    n = len(u)
-    roots, frames, uv = np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 2))
-    for i, area in enumerate(areas):
-        sel = eyelid == i
-        if sel.any():
-            roots[sel], frames[sel], uv[sel] = area.lookup(u[sel], v[sel], return_uv=True)
-    return roots, frames, uv
-
-
 def fit_lashes(prepared, eye, *, iterations=30, tolerance=1e-6, gap_scale=GAP_SCALE):
     """Fit the arc model to every prepared strand, all lashes at once.
 
@@ -376,7 +346,7 @@ def fit_lashes(prepared, eye, *, iterations=30, tolerance=1e-6, gap_scale=GAP_SC
         sel = lid == i
         if sel.any():
             uv0[sel] = area.closest(pts[sel, 0])[1]
-    roots, frames, uv = _lookup(areas, lid, uv0[:, 0], uv0[:, 1])
+    roots, frames, uv = eye.lookup(lid, uv0[:, 0], uv0[:, 1], return_uv=True)
     theta = np.column_stack([uv, *initial_shape(pts, frames)])
     obj = _Objective(pts, prepared.weight)
     all_rows = np.arange(n)
@@ -406,7 +376,7 @@ def fit_lashes(prepared, eye, *, iterations=30, tolerance=1e-6, gap_scale=GAP_SC
     for _ in range(int(iterations)):
         rows = np.nonzero(active & fresh)[0]
         if len(rows):
-            jac, at_lo[rows], at_hi[rows] = _jacobian(areas, lid[rows], rows, theta[rows], roots[rows],
+            jac, at_lo[rows], at_hi[rows] = _jacobian(eye, lid[rows], rows, theta[rows], roots[rows],
                                                       frames[rows], r[rows], evaluate)
             hess[rows] = np.einsum("nri,nrj->nij", jac, jac)
             grad[rows] = np.einsum("nri,nr->ni", jac, r[rows])
@@ -416,7 +386,7 @@ def fit_lashes(prepared, eye, *, iterations=30, tolerance=1e-6, gap_scale=GAP_SC
         step = _damped_step(hess[rows], grad[rows], lam[rows], at_lo[rows], at_hi[rows])
         trial = theta[rows] + step
         trial[:, 2:] = np.column_stack(project_shape(*trial[:, 2:].T))
-        t_roots, t_frames, t_uv = _lookup(areas, lid[rows], trial[:, 0], trial[:, 1])
+        t_roots, t_frames, t_uv = eye.lookup(lid[rows], trial[:, 0], trial[:, 1], return_uv=True)
         trial[:, :2] = t_uv
         t_r, _ = evaluate(rows, trial, t_roots, t_frames)
         t_cost = np.einsum("nr,nr->n", t_r, t_r)
@@ -437,7 +407,7 @@ def fit_lashes(prepared, eye, *, iterations=30, tolerance=1e-6, gap_scale=GAP_SC
         active &= ~converged
     r, s = evaluate(all_rows, theta, roots, frames)
     rms = obj.rms(r)
-    jac, _, _ = _jacobian(areas, lid, all_rows, theta, roots, frames, r, evaluate)
+    jac, _, _ = _jacobian(eye, lid, all_rows, theta, roots, frames, r, evaluate)
     fit = LashFit(eyelid=lid, index=prepared.index.copy(), u=theta[:, 0], v=theta[:, 1], length=theta[:, 2],
                   curvature=theta[:, 3], yaw=theta[:, 4], pitch=theta[:, 5], roll=theta[:, 6],
                   rms=rms, root_gap=prepared.root_gap.copy(), flipped=prepared.flipped.copy(),
@@ -454,7 +424,7 @@ def fit_lashes(prepared, eye, *, iterations=30, tolerance=1e-6, gap_scale=GAP_SC
     return fit
 
 
-def _jacobian(areas, lid, rows, theta, roots, frames, r, evaluate):
+def _jacobian(eye, lid, rows, theta, roots, frames, r, evaluate):
     """Finite-difference Jacobian (n, R, 7) of the residuals, and which parameters sit
     on a bound (lower, upper: (n, 7) bool each).
 
@@ -469,7 +439,7 @@ def _jacobian(areas, lid, rows, theta, roots, frames, r, evaluate):
         for sign in (1.0, -1.0):
             th = theta.copy()
             th[:, j] += sign * _STEPS[j]
-            p_roots, p_frames, p_uv = _lookup(areas, lid, th[:, 0], th[:, 1])
+            p_roots, p_frames, p_uv = eye.lookup(lid, th[:, 0], th[:, 1], return_uv=True)
             th[:, :2] = p_uv
             out.append((evaluate(rows, th, p_roots, p_frames)[0], p_uv[:, j]))
         (r_plus, x_plus), (r_minus, x_minus) = out
@@ -553,12 +523,7 @@ def along_lash_profiles(fraction, values, *, smoothing=1e-3):
     squeeze = values.ndim == 2
     y = values[..., None] if squeeze else values
     n, k, c = y.shape
-    idx, w = segment_weights(fraction.ravel())
-    basis = np.zeros((n * k, N_CONTROL))
-    rows = np.arange(n * k)
-    basis[rows, idx] = 1.0 - w
-    basis[rows, idx + 1] += w
-    basis = basis.reshape(n, k, N_CONTROL)
+    basis = hat_basis(np.ravel(fraction)).reshape(n, k, N_CONTROL)
     d2 = np.diff(np.eye(N_CONTROL), n=2, axis=0)
     a = np.einsum("nki,nkj->nij", basis, basis) + smoothing * k * (d2.T @ d2) + 1e-9 * k * np.eye(N_CONTROL)
     bad = ~np.isfinite(y).all(axis=(1, 2))

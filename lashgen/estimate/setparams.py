@@ -34,7 +34,7 @@ from scipy.special import i0e, i1e, ndtr
 from lashgen.estimate.lashfit import THETA, conservative_roll_sd
 from lashgen.model.params import (ANGLES, INDEX, LIDS, LashSetParams, LidParams, MEAN_LIMITS, PARAMS,
                                   STD_LIMITS)
-from lashgen.model.profiles import KNOTS, N_CONTROL, integral, inverse_cdf, segment_weights
+from lashgen.model.profiles import N_CONTROL, hat_basis, integral, inverse_cdf
 
 BANDWIDTH = 0.075  # the paper's 7.5 % of the eyelid length, in u
 GAUSSIAN = ("length", "curvature", "v")
@@ -76,7 +76,7 @@ def kde_density(u, x=_GRID, *, bandwidth=BANDWIDTH, scale=None):
 def _blurred_hats(x, bandwidth):
     """(m, p): each control point's hat function convolved with the reflected kernel."""
     t = np.linspace(0.0, 1.0, 1001)
-    hats = np.maximum(1.0 - np.abs(t[:, None] - KNOTS[None, :]) * (N_CONTROL - 1), 0.0)  # (T, p)
+    hats = hat_basis(t)  # (T, p)
     k = _reflected_kernel(x, t, bandwidth)  # (m, T)
     w = np.full(len(t), t[1] - t[0])
     w[[0, -1]] *= 0.5
@@ -96,24 +96,13 @@ def fit_density(u, *, bandwidth=BANDWIDTH, sets=1, deblur=False):
     if len(u) == 0:
         return np.zeros(N_CONTROL)
     target = kde_density(u, _GRID, bandwidth=bandwidth, scale=count)
-    basis = _blurred_hats(_GRID, bandwidth) if deblur else \
-        np.maximum(1.0 - np.abs(_GRID[:, None] - KNOTS[None, :]) * (N_CONTROL - 1), 0.0)
+    basis = _blurred_hats(_GRID, bandwidth) if deblur else hat_basis(_GRID)
     c, _ = nnls(basis, target)
     total = integral(c)
     return c * (count / total) if total > 0 else np.full(N_CONTROL, count)
 
 
 # -- profiles along u --------------------------------------------------------------------
-
-def hat_basis(x):
-    """(n, p) weights of each control point at abscissae x (piecewise-linear profiles)."""
-    idx, w = segment_weights(x)
-    b = np.zeros((len(idx), N_CONTROL))
-    rows = np.arange(len(idx))
-    b[rows, idx] = 1.0 - w
-    b[rows, idx + 1] += w
-    return b
-
 
 def profile_lsq(basis, y, prior, *, prior_weight, weights=None):
     """(Weighted) least-squares control points with a ridge towards ``prior``.

@@ -9,9 +9,8 @@ the tip, whose remaining length is then the truth.
 
 import numpy as np
 
-from lashgen.estimate.lashfit import arc_yz
-from lashgen.model.lash import root_rotation
-from lashgen.model.profiles import segment_weights
+from lashgen.model.lash import arc_yz, root_rotation
+from lashgen.model.profiles import evaluate_rows
 from lashgen.model.strands import EYELIDS, Strand, Strands
 
 GAP_MODES = ("cut", "shift")
@@ -36,16 +35,6 @@ def arc_points(lashes, start, stop, samples):
     m = lashes.frames @ root_rotation(lashes.yaw, lashes.pitch, lashes.roll)
     points = lashes.roots[:, None] + y[..., None] * m[:, None, :, 1] + z[..., None] * m[:, None, :, 2]
     return points, m[:, :, 2]
-
-
-def _along(control, fraction):
-    """Per-lash profiles (n, p[, c]) at per-lash fractions (n, k): (n, k[, c])."""
-    idx, w = segment_weights(fraction.ravel())
-    idx, w = idx.reshape(fraction.shape), w.reshape(fraction.shape)
-    rows = np.arange(len(control))[:, None]
-    if control.ndim == 3:
-        w = w[..., None]
-    return control[rows, idx] * (1 - w) + control[rows, idx + 1] * w
 
 
 def defective_strands(lashes, rng, *, samples=16, noise=0.0, gap=0.0, gap_mode="cut", cut=0.0,
@@ -84,7 +73,7 @@ def defective_strands(lashes, rng, *, samples=16, noise=0.0, gap=0.0, gap_mode="
         + (start / lashes.length)[:, None]
     radii = albedo = melanin = None
     if appearance:
-        radii, albedo, melanin = (_along(c, frac) for c in (lashes.thickness, lashes.albedo, lashes.melanin))
+        radii, albedo, melanin = (evaluate_rows(c, frac) for c in (lashes.thickness, lashes.albedo, lashes.melanin))
     out = []
     for i in range(n):
         order = slice(None, None, -1) if reverse and i % 2 else slice(None)

@@ -40,14 +40,8 @@ def lashes_from_fit(fit, eye, *, fallback=None):
         appearance[field] = default[..., 0] if field == "thickness" else default
     appearance["thickness"] = np.maximum(appearance["thickness"], 1e-4)
     appearance["albedo"] = np.clip(appearance["albedo"], 0.0, 1.0)
-    roots, frames = np.empty((n, 3)), np.empty((n, 3, 3))
-    u, v = fit.u.copy(), fit.v.copy()
-    for i, name in enumerate(LIDS):
-        sel = lid == i
-        if sel.any():
-            roots[sel], frames[sel], uv = eye.implantation_area(name).lookup(u[sel], v[sel], return_uv=True)
-            u[sel], v[sel] = uv[:, 0], uv[:, 1]
-    return LashSet(eyelid=lid, u=u, v=v, length=fit.length.copy(), curvature=fit.curvature.copy(),
+    roots, frames, uv = eye.lookup(lid, fit.u, fit.v, return_uv=True)
+    return LashSet(eyelid=lid, u=uv[:, 0].copy(), v=uv[:, 1].copy(), length=fit.length.copy(), curvature=fit.curvature.copy(),
                    yaw=fit.yaw.copy(), pitch=fit.pitch.copy(), roll=fit.roll.copy(), roots=roots, frames=frames,
                    **appearance)
 

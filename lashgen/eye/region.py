@@ -14,6 +14,7 @@ Pieces (each a ``Mesh`` tagged with the material it should get):
   the lashes grow. It is part of the skin mesh, so roots sit on the rendered skin.
 """
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -61,6 +62,31 @@ class EyeRegion:
         if lid not in self.implantation:
             raise KeyError(f"eye region has no implantation area for the {lid} lid")
         return self.implantation[lid]
+
+    def lookup(self, eyelid, u, v, *, return_uv=False):
+        """Roots and base frames of lashes on their own lids' implantation areas.
+
+        Parameters
+        ----------
+        eyelid : (n,) int, index into LIDS (0 upper, 1 lower) of each lash's lid
+        u, v : (n,) float, u in [0, 1], v in mm; clamped onto each area's domain
+        return_uv : also return the clamped (u, v) actually used
+
+        Returns
+        -------
+        roots : (n, 3) float, mm; frames : (n, 3, 3) float, columns b_x, b_y, b_z;
+        uv : (n, 2) float, only with return_uv
+        """
+        eyelid = np.asarray(eyelid)
+        u, v = np.asarray(u, dtype=np.float64), np.asarray(v, dtype=np.float64)
+        n = len(eyelid)
+        roots, frames, uv = np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 2))
+        for i, lid in enumerate(LIDS):
+            sel = eyelid == i
+            if sel.any():
+                roots[sel], frames[sel], uv[sel] = self.implantation_area(lid).lookup(u[sel], v[sel],
+                                                                                      return_uv=True)
+        return (roots, frames, uv) if return_uv else (roots, frames)
 
     def describe(self):
         if self.morphology is not None:
@@ -477,8 +503,29 @@ def build_eye_region(morphology=None, *, detail=2):
 _DEFAULT = {}
 
 
+def _freeze_arrays(obj):
+    """Make every numpy array among obj's attributes (and in its dict attributes) read-only."""
+    for value in vars(obj).values():
+        for a in (value.values() if isinstance(value, dict) else (value,)):
+            if isinstance(a, np.ndarray):
+                a.setflags(write=False)
+
+
 def default_eye(detail=2):
-    """The built-in default eye region (average left eye, open), cached."""
+    """The built-in default eye region (average left eye, open).
+
+    Built once per detail and cached. Every call returns its own region, meshes and
+    implantation areas (replacing any of them, or a landmark, changes no one else's);
+    the arrays they hold are shared and read-only, so changing one in place raises
+    instead of changing every caller's eye (copy it first)."""
     if detail not in _DEFAULT:
-        _DEFAULT[detail] = build_eye_region(Morphology(), detail=detail)
-    return _DEFAULT[detail]
+        region = build_eye_region(Morphology(), detail=detail)
+        for part in (region, *region.meshes.values(), *region.implantation.values()):
+            _freeze_arrays(part)
+        _DEFAULT[detail] = region
+    region = copy.copy(_DEFAULT[detail])
+    region.meshes = {name: copy.copy(mesh) for name, mesh in region.meshes.items()}
+    region.implantation = {lid: copy.copy(area) for lid, area in region.implantation.items()}
+    region.landmarks = dict(region.landmarks)
+    region.implantation_vertices = dict(region.implantation_vertices)
+    return region

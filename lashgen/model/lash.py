@@ -17,6 +17,37 @@ import numpy as np
 from lashgen.model import profiles
 
 
+# below this |curvature x arc length| (rad) the arc's series are exact to double precision:
+# the first terms left out, (ks)^4 / 120 and (ks)^4 / 360 relative, are < 1e-18
+_SERIES_TURN = 1e-4
+
+
+def arc_yz(s, k):
+    """Local (y, z) of the point at arc length s on canonical arcs of curvature k.
+
+    The closed form of the circle, y = (1 - cos ks) / k = 2 sin^2(ks / 2) / k and
+    z = sin(ks) / k, written with the half-angle so that nothing cancels; where |ks| is
+    below ``_SERIES_TURN`` (and at k = 0, a straight lash) their series
+    y = ks s / 2 (1 - (ks)^2 / 12), z = s (1 - (ks)^2 / 6), exact there to double precision.
+
+    Parameters
+    ----------
+    s : (...) float, mm; k : (...) float, rad/mm (broadcast with s)
+
+    Returns
+    -------
+    y, z : (...) float, mm (the arc starts at the origin along +z and curls to +y)
+    """
+    s = np.asarray(s, dtype=np.float64)
+    k = np.asarray(k, dtype=np.float64)
+    ks = k * s
+    small = np.abs(ks) < _SERIES_TURN
+    k_safe = np.where(np.abs(k) > 0, k, 1.0)
+    z = np.where(small, s * (1 - ks * ks / 6), np.sin(ks) / k_safe)
+    y = np.where(small, 0.5 * ks * s * (1 - ks * ks / 12), 2.0 * np.sin(0.5 * ks) ** 2 / k_safe)
+    return y, z
+
+
 def arc_local(length, curvature, samples):
     """Points and unit tangents of canonical arcs (initial direction +z, curling to +y).
 
@@ -31,19 +62,13 @@ def arc_local(length, curvature, samples):
     points : (n, samples, 3) float, mm; tangents : (n, samples, 3) float
     """
     length = np.asarray(length, dtype=np.float64)
-    kappa = np.radians(np.asarray(curvature, dtype=np.float64))
+    k = np.radians(np.asarray(curvature, dtype=np.float64))[:, None]
     s = length[:, None] * np.linspace(0.0, 1.0, int(samples))[None, :]
-    k = kappa[:, None]
+    y, z = arc_yz(s, k)
     ks = k * s
-    sin, cos = np.sin(ks), np.cos(ks)
-    # near-straight lashes use the series (|ks| < 1e-3: 1 - cos loses < 1e-9 relative)
-    small = np.abs(ks) < 1e-3
-    k_safe = np.where(np.abs(k) > 0, k, 1.0)
-    z = np.where(small, s * (1 - ks * ks / 6), sin / k_safe)
-    y = np.where(small, 0.5 * ks * s * (1 - ks * ks / 12), (1 - cos) / k_safe)
     zero = np.zeros_like(s)
     points = np.stack([zero, y, z], axis=-1)
-    tangents = np.stack([zero, sin, cos], axis=-1)
+    tangents = np.stack([zero, np.sin(ks), np.cos(ks)], axis=-1)
     return points, tangents
 
 
@@ -87,7 +112,5 @@ def along_lash(control, samples):
     """Profile control points along the lash (n, p[, c]) evaluated at ``samples`` points
     equally spaced root -> tip: (n, samples[, c])."""
     control = np.asarray(control, dtype=np.float64)
-    index, w = profiles.segment_weights(np.linspace(0.0, 1.0, int(samples)))
-    if control.ndim == 2:
-        return control[:, index] * (1 - w) + control[:, index + 1] * w
-    return control[:, index] * (1 - w)[:, None] + control[:, index + 1] * w[:, None]
+    x = np.broadcast_to(np.linspace(0.0, 1.0, int(samples)), (len(control), int(samples)))
+    return profiles.evaluate_rows(control, x)

@@ -30,6 +30,9 @@ LASH_PARAMS = ("thickness", "albedo_r", "albedo_g", "albedo_b", "eumelanin", "ph
 PARAMS = LID_PARAMS + LASH_PARAMS
 ANGLES = ("yaw", "pitch", "roll")
 INDEX = {name: i for i, name in enumerate(PARAMS)}
+# lash appearance models: "hair" colours a lash by its melanins (eumelanin, pheomelanin)
+# through Mitsuba's hair BSDF, "diffuse" by its linear RGB albedo (albedo_r, _g, _b)
+LASH_MODELS = ("hair", "diffuse")
 
 UNITS = {
     "density": "lashes per unit u",

@@ -286,11 +286,26 @@ def builtin_prior():
 _BUILTIN = None
 
 
-def default_prior():
+def _cached_builtin():
     global _BUILTIN
     if _BUILTIN is None:
         _BUILTIN = builtin_prior()
+        for table in (_BUILTIN.density, _BUILTIN.profiles):
+            for entry in table.values():
+                for a in entry.values():
+                    a.setflags(write=False)
     return _BUILTIN
+
+
+def default_prior():
+    """The built-in prior, built once and cached.
+
+    Every call returns its own Prior and dicts (replacing a profile changes no one
+    else's); the arrays are shared and read-only, so changing one in place raises
+    instead of changing every caller's prior (copy it first)."""
+    p = _cached_builtin()
+    return Prior({lid: dict(d) for lid, d in p.density.items()},
+                 {lid: dict(f) for lid, f in p.profiles.items()}, p.subjects, p.source)
 
 
 def load_prior(path):
@@ -300,8 +315,8 @@ def load_prior(path):
 
 
 def default_params():
-    """Parameters of the default (average) person."""
-    return default_prior().default_params()
+    """Parameters of the default (average) person (a new object on every call)."""
+    return _cached_builtin().default_params()
 
 
 __all__ = ["Prior", "default_prior", "default_params", "load_prior", "melanin_to_albedo", "ANGLES"]

@@ -20,6 +20,26 @@ def segment_weights(x):
     return index, t - index
 
 
+def hat_basis(x):
+    """Weights of every control point at abscissae x: the hat (linear B-spline) basis.
+
+    Parameters
+    ----------
+    x : (n,) float in [0, 1] (clipped)
+
+    Returns
+    -------
+    (n, p) float; row i holds 1 - w and w at the two control points around x_i, so
+    ``hat_basis(x) @ control`` evaluates profiles (p,) or (p, c) at x
+    """
+    index, w = segment_weights(x)
+    basis = np.zeros((len(index), N_CONTROL))
+    rows = np.arange(len(index))
+    basis[rows, index] = 1.0 - w
+    basis[rows, index + 1] += w
+    return basis
+
+
 def evaluate(control, x):
     """Values of profile(s) at abscissae x.
 
@@ -35,6 +55,28 @@ def evaluate(control, x):
     control = np.asarray(control, dtype=np.float64)
     index, w = segment_weights(x)
     return control[..., index] * (1.0 - w) + control[..., index + 1] * w
+
+
+def evaluate_rows(control, x):
+    """Each row's own profile at that row's abscissae (one profile per lash).
+
+    Parameters
+    ----------
+    control : (n, p) or (n, p, c) float, control points per row
+    x : (n, k) float in [0, 1]
+
+    Returns
+    -------
+    (n, k) or (n, k, c) float
+    """
+    control = np.asarray(control, dtype=np.float64)
+    x = np.asarray(x, dtype=np.float64)
+    index, w = segment_weights(x.ravel())
+    index, w = index.reshape(x.shape), w.reshape(x.shape)
+    rows = np.arange(len(control))[:, None]
+    if control.ndim == 3:
+        w = w[..., None]
+    return control[rows, index] * (1 - w) + control[rows, index + 1] * w
 
 
 def integral(control):
@@ -87,11 +129,7 @@ def fit_control_points(x, y, *, weights=None, smoothing=0.0):
     """
     x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
-    index, w = segment_weights(x)
-    basis = np.zeros((len(x), N_CONTROL))
-    rows = np.arange(len(x))
-    np.add.at(basis, (rows, index), 1.0 - w)
-    np.add.at(basis, (rows, index + 1), w)
+    basis = hat_basis(x)
     sw = np.ones(len(x)) if weights is None else np.asarray(weights, dtype=np.float64)
     a = basis.T @ (basis * sw[:, None])
     b = basis.T @ (y * sw[:, None] if y.ndim == 2 else y * sw)

@@ -124,10 +124,7 @@ def sample_lashes(params, eye=None, seed=0, *, prior=None):
     val = _sample_values(params, prior, lid_index, q)
     # the lash keeps its sampled (u, v) as parameters; its root is where that lands on this
     # eye's implantation area (clamped onto it where v is beyond a narrow corner)
-    roots, frames = np.empty((len(q), 3)), np.empty((len(q), 3, 3))
-    for i, lid in enumerate(LIDS):
-        sel = lid_index == i
-        roots[sel], frames[sel] = eye.implantation_area(lid).lookup(val["u"][sel], val["v"][sel])
+    roots, frames = eye.lookup(lid_index, val["u"], val["v"])
     return LashSet(eyelid=lid_index.astype(np.int8), u=val["u"], v=val["v"], length=val["length"],
                    curvature=val["curvature"], yaw=val["yaw"], pitch=val["pitch"], roll=val["roll"],
                    thickness=val["thickness"], albedo=val["albedo"], melanin=val["melanin"], roots=roots,
@@ -136,10 +133,6 @@ def sample_lashes(params, eye=None, seed=0, *, prior=None):
 
 def place_on_eye(lashes, eye):
     """The same lashes (same parameters) re-rooted on another eye region (transfer)."""
-    parts = []
-    for lid in LIDS:
-        sub = lashes.subset(lashes.lid_mask(lid))
-        if len(sub):
-            sub.roots, sub.frames = eye.implantation_area(lid).lookup(sub.u, sub.v)
-        parts.append(sub)
-    return LashSet.concatenate(parts)
+    out = lashes.subset(np.argsort(lashes.eyelid, kind="stable"))  # upper lashes first, then lower
+    out.roots, out.frames = eye.lookup(out.eyelid, out.u, out.v)
+    return out

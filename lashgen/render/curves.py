@@ -58,6 +58,25 @@ def curve_file_text(ctrl):
     return "\n".join(lines) + "\n"
 
 
+def bspline_basis(v):
+    """Uniform cubic B-spline basis and its derivative at segment parameters v.
+
+    Parameters
+    ----------
+    v : (m,) float in [0, 1], position inside each point's segment
+
+    Returns
+    -------
+    basis, derivative : (m, 4) float, weights of the segment's four control points and
+    their derivatives in v
+    """
+    v = np.asarray(v, dtype=np.float64)
+    v2, v3 = v * v, v * v * v
+    b = np.stack([-v3 + 3 * v2 - 3 * v + 1, 3 * v3 - 6 * v2 + 4, -3 * v3 + 3 * v2 + 3 * v + 1, v3], axis=1) / 6
+    db = np.stack([-3 * v2 + 6 * v - 3, 9 * v2 - 12 * v, -9 * v2 + 6 * v + 3, 3 * v2], axis=1) / 6
+    return b, db
+
+
 def bspline_eval(ctrl, t):
     """Evaluate uniform cubic B-splines at global parameters t in [0, 1] (for tests).
     ctrl (n, k, 4) -> (n, len(t), 4)."""
@@ -65,6 +84,5 @@ def bspline_eval(ctrl, t):
     segs = ctrl.shape[1] - 3
     x = np.clip(np.asarray(t) * segs, 0, segs - 1e-12)
     j = x.astype(int)
-    s = x - j
-    b = np.stack([(1 - s) ** 3, 3 * s ** 3 - 6 * s ** 2 + 4, -3 * s ** 3 + 3 * s ** 2 + 3 * s + 1, s ** 3], 1) / 6
+    b, _ = bspline_basis(x - j)
     return np.einsum("tk,ntkd->ntd", b, np.stack([ctrl[:, j + i] for i in range(4)], axis=2))

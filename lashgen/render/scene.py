@@ -15,11 +15,11 @@ import tempfile
 import numpy as np
 
 from lashgen.errors import LashgenError
+from lashgen.model.params import LASH_MODELS
 from lashgen.model.prior import melanin_sigma_a
 from lashgen.render import textures
 from lashgen.render.curves import control_points, curve_file_text
 
-LASH_MODELS = ("hair", "diffuse")
 LASH_SAMPLES = 16  # centre-line points per lash -> 15 curve segments
 TEXTURE_BANK = 6  # procedural skin / sclera / iris textures per kind, reused across samples
 

@@ -11,6 +11,7 @@ import math
 
 from lashgen.errors import LashgenError
 from lashgen.fileio import read_json
+from lashgen.model.params import LASH_MODELS
 
 # key -> (default, (min allowed, max allowed), unit / meaning). A list default is a range.
 SPEC = {
@@ -120,8 +121,8 @@ def validate(cfg, *, source="config"):
             default, bounds, _ = SPEC[sec][k]
             out[sec][k] = _check(v, default, bounds, f"{source}: {sec}.{k}")
     look = out["look"]
-    if look["lash_model"] not in ("hair", "diffuse"):
-        raise LashgenError(f"{source}: look.lash_model: {look['lash_model']!r} is not hair or diffuse")
+    if look["lash_model"] not in LASH_MODELS:
+        raise LashgenError(f"{source}: look.lash_model: {look['lash_model']!r} is not {' or '.join(LASH_MODELS)}")
     from lashgen.render.textures import IRIS_COLOURS
 
     iris = look["iris"]

@@ -4,7 +4,8 @@ against central finite differences of the true-geometry render under depth of fi
 import numpy as np
 import pytest
 
-from lashgen.appearance.render_fit import FitLashes, profile_matrix
+from lashgen.appearance.render_fit import FitLashes
+from lashgen.model.profiles import hat_basis
 
 
 @pytest.fixture(scope="module")
@@ -23,7 +24,7 @@ def test_control_points_pass_through_the_centre_lines(fit_lashes):
     ev = bspline_eval(ctrl, np.linspace(0, 1, 16))
     assert np.abs(ev[..., :3] - fit_lashes.points).max() < 1e-9
     # the curve radius at the points is the profile there
-    assert np.allclose(ev[..., 3], r @ profile_matrix(np.linspace(0, 1, 16)).T, atol=1e-9)
+    assert np.allclose(ev[..., 3], r @ hat_basis(np.linspace(0, 1, 16)).T, atol=1e-9)
 
 
 def test_gradient_maps_are_the_adjoints_of_the_forward_maps(fit_lashes):

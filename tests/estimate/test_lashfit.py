@@ -14,12 +14,12 @@ import pytest
 
 from lashgen.errors import LashgenError
 from lashgen.eye import Morphology, build_eye_region
-from lashgen.estimate.lashfit import (along_lash_profiles, arc_noise, arc_yz, closest_arc_length, fit_lashes, fit_strands,
+from lashgen.estimate.lashfit import (along_lash_profiles, arc_noise, closest_arc_length, fit_lashes, fit_strands,
                                  initial_shape, model_frames, project_shape)
 from lashgen.estimate.prepare import prepare_strands
 from lashgen.estimate.synthetic import arc_points, defective_strands
 from lashgen.model import Strands, sample_lashes
-from lashgen.model.lash import lash_curves
+from lashgen.model.lash import arc_yz, lash_curves
 
 from .conftest import angle_diff, interior
 
@@ -84,15 +84,6 @@ def test_closest_arc_length_matches_brute_force():
     d_ours = q[..., 0] ** 2 + (q[..., 1] - ys) ** 2 + (q[..., 2] - zs) ** 2
     # the closed form is at least as close as the best of 20001 samples (up to their spacing)
     assert (d_ours <= d_dense.min(axis=2) + 1e-6).all()
-
-
-def test_arc_yz_is_the_models_arc():
-    from lashgen.model.lash import arc_local
-
-    length, curvature = np.array([5.0, 8.0, 6.0]), np.array([0.0, 7.5, -12.0])
-    pts, _ = arc_local(length, curvature, 9)
-    y, z = arc_yz(np.linspace(0, 1, 9)[None] * length[:, None], np.radians(curvature)[:, None])
-    assert np.allclose(pts[..., 1], y) and np.allclose(pts[..., 2], z)
 
 
 def test_roll_outside_half_turn_becomes_the_same_arc():

@@ -126,3 +126,33 @@ def test_extreme_morphologies_build_clean_regions(changes):
     # known weakness: a closed lid on a strongly tilted, narrow fissure folds a few
     # triangles at the inner corner (2.4 %); every other shape is fold-free
     assert unfolded.mean() > 0.97 if changes.get("aperture") == 0.0 else unfolded.all()
+
+
+def test_default_eye_is_not_shared_mutable_state():
+    from lashgen.eye import default_eye
+
+    a = default_eye()
+    upper = a.implantation["upper"].vertices.copy()
+    skin = a.meshes["skin"].vertices.copy()
+    # replacing parts of one caller's eye leaves the next caller's as built
+    a.meshes["skin"] = a.meshes["skin"].transformed(np.diag([2.0, 2.0, 2.0, 1.0]))
+    del a.meshes["iris"]
+    a.implantation["upper"] = a.implantation["lower"]
+    a.landmarks["inner_corner"] = np.zeros(3)
+    a.eyeball_radius = 99.0
+    # changing a shared array in place is refused instead of leaking into every eye
+    with pytest.raises(ValueError, match="read-only"):
+        a.meshes["sclera"].vertices[0] = 0.0
+    with pytest.raises(ValueError, match="read-only"):
+        a.implantation["lower"].uv[:, 1] *= 2.0
+    b = default_eye()
+    assert b is not a and b.eyeball_radius == 12.0 and "iris" in b.meshes
+    assert np.array_equal(b.implantation["upper"].vertices, upper)
+    assert np.array_equal(b.meshes["skin"].vertices, skin)
+    assert np.abs(b.landmarks["inner_corner"]).sum() > 0
+    # the copy behaves as the region it came from
+    ref = build_eye_region(Morphology())
+    for name in ref.meshes:
+        assert np.array_equal(ref.meshes[name].vertices, b.meshes[name].vertices)
+    u, v = np.array([0.2, 0.5]), np.array([0.5, 1.0])
+    assert np.array_equal(ref.lookup(np.array([0, 1]), u, v)[0], b.lookup(np.array([0, 1]), u, v)[0])

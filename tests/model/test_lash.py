@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from lashgen.model.lash import along_lash, arc_local, lash_curves, root_rotation
+from lashgen.model.lash import along_lash, arc_local, arc_yz, lash_curves, root_rotation
 
 
 def polyline_length(points):
@@ -51,6 +51,37 @@ def test_curvature_sign_and_plane():
     k = np.radians(8.0)
     r = np.linalg.norm(pts[0] - np.array([0, 1 / k, 0]), axis=1)
     assert np.allclose(r, 1 / k)
+
+
+def test_arc_matches_the_closed_form_to_double_precision_down_to_zero_curvature():
+    # reference: the closed form y = (1 - cos ks) / k, z = sin(ks) / k in 50-digit
+    # arithmetic (mpmath), over curvatures from 160 deg over the 7 mm down to 1e-12 rad/mm,
+    # across the series / closed-form switch at |ks| = 1e-4, for both curl directions.
+    # Bound: 2e-15 relative (~10 ulp, what rounding ks alone gives near half a turn); a
+    # series cut off at |ks| = 1e-3 misses by (ks)^4 / 120 = 8e-15 there, and 1 - cos in
+    # double precision loses all digits of y long before k = 1e-12.
+    mpmath = pytest.importorskip("mpmath")
+    mpmath.mp.dps = 50
+    k = np.concatenate([np.geomspace(1e-12, 0.4, 60), [1e-4 / 7.0 * (1 - 1e-9), 1e-4 / 7.0 * (1 + 1e-9),
+                                                       1e-3 / 7.0 * (1 - 1e-9)]])
+    k = np.concatenate([k, -k])
+    s = np.full_like(k, 7.0)
+    y, z = arc_yz(s, k)
+    for ki, si, yi, zi in zip(k, s, y, z):
+        kk, ss = mpmath.mpf(float(ki)), mpmath.mpf(float(si))
+        y_ref, z_ref = float((1 - mpmath.cos(kk * ss)) / kk), float(mpmath.sin(kk * ss) / kk)
+        assert abs(yi - y_ref) <= 2e-15 * abs(y_ref), (ki, yi, y_ref)
+        assert abs(zi - z_ref) <= 2e-15 * abs(z_ref), (ki, zi, z_ref)
+    # zero curvature: the straight lash exactly, no division by zero
+    y0, z0 = arc_yz(np.array([0.0, 2.5]), np.zeros(2))
+    assert y0.tolist() == [0.0, 0.0] and z0.tolist() == [0.0, 2.5]
+
+
+def test_arc_local_points_are_arc_yz():
+    length, curvature = np.array([4.0, 7.0, 9.0]), np.array([0.0, 1e-6, -12.0])  # deg/mm
+    pts, _ = arc_local(length, curvature, 9)
+    y, z = arc_yz(length[:, None] * np.linspace(0, 1, 9), np.radians(curvature)[:, None])
+    assert np.array_equal(pts[..., 1], y) and np.array_equal(pts[..., 2], z)
 
 
 def test_root_rotation_is_a_rotation():

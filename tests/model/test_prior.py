@@ -76,3 +76,29 @@ def test_prior_file_round_trip_and_errors():
         Prior.from_dict(d, source="prior.json")
     with pytest.raises(LashgenError, match="not a lashgen prior file"):
         Prior.from_dict({"version": 1}, source="prior.json")
+
+
+def test_default_prior_and_params_are_not_shared_mutable_state():
+    from lashgen.model import default_params
+    from lashgen.model.prior import builtin_prior
+
+    ref = builtin_prior()
+    a = default_prior()
+    a.profiles["upper"]["mean"] = a.profiles["upper"]["mean"] + 100.0
+    a.density["lower"] = {"mean": np.zeros(6), "subject_sd": np.zeros(6)}
+    a.subjects = 7
+    with pytest.raises(ValueError, match="read-only"):
+        a.profiles["lower"]["sd"][0, 0] = 0.0
+    b = default_prior()
+    assert b is not a and b.subjects == 0
+    for lid in LIDS:
+        for f in ref.profiles[lid]:
+            assert np.array_equal(b.profiles[lid][f], ref.profiles[lid][f])
+        assert np.array_equal(b.density[lid]["mean"], ref.density[lid]["mean"])
+    # default parameters are a new, writable object every time
+    p = default_params()
+    p.upper.mean[INDEX["length"]] += 3.0
+    p.lower.density[:] = 0.0
+    q = default_params()
+    assert np.array_equal(q.upper.mean, ref.default_params().upper.mean)
+    assert np.array_equal(q.lower.density, ref.default_params().lower.density)
