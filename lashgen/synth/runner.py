@@ -26,12 +26,19 @@ from lashgen.synth import manifest
 RUN_FILE = "synth.json"  # the run's settings, so a resume cannot silently change them
 
 
-def _worker(config, seed, out_dir, tasks, results, threads):
-    os.environ["LASHGEN_THREADS"] = str(threads)
+def render_sample(config, seed, index, out_dir):
+    """The work of one sample: draw everything random about it from (config, seed, index),
+    render it and write its files. Returns its manifest row.
+
+    ``run_synth`` hands the function this name holds when it starts to every worker (by
+    reference: it must be importable), so a test can put a faulty one in its place."""
     from lashgen.synth.sample import draw_spec, render_spec
 
-    crash = os.environ.get("LASHGEN_TEST_CRASH_INDEX")  # test hooks: die hard on this index once,
-    fail = os.environ.get("LASHGEN_TEST_FAIL_INDEX")  # or fail to write this index (disk full)
+    return render_spec(draw_spec(config, seed, index), config, out_dir)
+
+
+def _worker(config, seed, out_dir, tasks, results, threads, work):
+    os.environ["LASHGEN_THREADS"] = str(threads)
     while True:
         try:
             index = tasks.get(timeout=1.0)
@@ -40,14 +47,7 @@ def _worker(config, seed, out_dir, tasks, results, threads):
         if index is None:
             return
         try:
-            if crash is not None and int(crash) == index:
-                marker = Path(out_dir) / f".crashed-{index}"
-                if not marker.exists():
-                    marker.write_text("x")
-                    os.abort()
-            if fail is not None and int(fail) == index:
-                raise OSError(28, "No space left on device")
-            row = render_spec(draw_spec(config, seed, index), config, out_dir)
+            row = work(config, seed, index, out_dir)
             results.put(("done", index, row))
         except BaseException as e:  # report and let the coordinator decide
             msg = f"{type(e).__name__}: {e}"
@@ -111,9 +111,6 @@ def clean_temporaries(out_dir):
         p.unlink(missing_ok=True)
         removed += 1
     shutil.rmtree(Path(out_dir) / ".work", ignore_errors=True)
-    for p in Path(out_dir).glob(".crashed-*"):
-        if not os.environ.get("LASHGEN_TEST_CRASH_INDEX"):
-            p.unlink(missing_ok=True)
     return removed
 
 
@@ -143,10 +140,11 @@ def run_synth(config, *, n, out_dir, seed=0, workers=1, retries=3, recycle=50, q
     attempts = {}
     failed = {}
     procs = {}  # slot -> (process, task queue, current index or None, samples done)
+    work = render_sample
 
     def start(slot):
         tq = ctx.Queue()
-        p = ctx.Process(target=_worker, args=(config, seed, str(out_dir), tq, results, threads), daemon=True)
+        p = ctx.Process(target=_worker, args=(config, seed, str(out_dir), tq, results, threads, work), daemon=True)
         p.start()
         procs[slot] = [p, tq, None, 0]
 

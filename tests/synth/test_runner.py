@@ -1,8 +1,10 @@
 """``lashgen synth`` end to end: manifest, resume after a kill, a crashing worker,
 ``lashgen verify`` on good and damaged datasets."""
 
+from functools import partial
 import json
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
@@ -10,15 +12,17 @@ import time
 
 import pytest
 
+from lashgen.synth import runner
 from lashgen.synth.manifest import read_rows
+from lashgen.synth.runner import render_sample
 from lashgen.synth.verify import verify_dataset
 
 TINY = ["--width", "64", "--height", "48", "--spp", "2"]
 
 
-def synth(out, n, *extra, env=None, **kw):
+def synth(out, n, *extra, **kw):
     cmd = [sys.executable, "-m", "lashgen.cli", "synth", "--n", str(n), "--out", str(out), "--quiet", *TINY, *extra]
-    return subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, **(env or {})}, **kw)
+    return subprocess.run(cmd, capture_output=True, text=True, **kw)
 
 
 @pytest.fixture(scope="module")
@@ -72,15 +76,40 @@ def test_kill_and_resume_finishes_exactly_n(tmp_path):
     assert verify_dataset(out) == []
 
 
-def test_a_crashing_worker_is_replaced_and_its_sample_retried(tmp_path):
+def crash_once(crash_index, marker, config, seed, index, out_dir):
+    """A sample's work that kills its worker process hard on ``crash_index``, the first
+    time only (``marker`` remembers it), and renders every other sample."""
+    if index == crash_index and not Path(marker).exists():
+        Path(marker).write_text("x")
+        os.abort()
+    return render_sample(config, seed, index, out_dir)
+
+
+def disk_full_on(fail_index, config, seed, index, out_dir):
+    """A sample's work that cannot write ``fail_index`` (disk full)."""
+    if index == fail_index:
+        raise OSError(28, "No space left on device")
+    return render_sample(config, seed, index, out_dir)
+
+
+def synth_in_process(out, n, capsys, *extra):
+    """``lashgen synth`` run by this process (so that a replaced worker function reaches its
+    workers): (exit code, stderr)."""
+    from lashgen.cli import main
+
+    capsys.readouterr()
+    code = main(["synth", "--n", str(n), "--out", str(out), "--quiet", *TINY, *extra])
+    return code, capsys.readouterr().err
+
+
+def test_a_crashing_worker_is_replaced_and_its_sample_retried(tmp_path, monkeypatch, capsys):
     out = tmp_path / "d"
-    r = synth(out, 3, env={"LASHGEN_TEST_CRASH_INDEX": "1"})
-    assert r.returncode == 0, r.stderr
-    assert "worker for sample 1 died" in r.stderr and "retrying" in r.stderr
+    monkeypatch.setattr(runner, "render_sample", partial(crash_once, 1, str(tmp_path / "crashed-1")))
+    code, err = synth_in_process(out, 3, capsys)
+    assert code == 0, err
+    assert "worker for sample 1 died" in err and "retrying" in err
     rows, _ = read_rows(out)
     assert sorted(x["index"] for x in rows) == [0, 1, 2]
-    for p in out.glob(".crashed-*"):
-        p.unlink()
     assert verify_dataset(out) == []
 
 
@@ -113,12 +142,14 @@ def test_verify_finds_damage(dataset, tmp_path):
     assert r.returncode == 1 and "problems" in r.stderr
 
 
-def test_a_failing_sample_is_reported_and_the_others_finish(tmp_path):
+def test_a_failing_sample_is_reported_and_the_others_finish(tmp_path, monkeypatch, capsys):
     out = tmp_path / "d"
-    r = synth(out, 3, env={"LASHGEN_TEST_FAIL_INDEX": "2"})
-    assert r.returncode == 1
-    assert "sample 2: failed (OSError: [Errno 28] No space left on device)" in r.stderr
-    assert "2 of 3 samples finished, 1 failed" in r.stderr
+    with monkeypatch.context() as m:
+        m.setattr(runner, "render_sample", partial(disk_full_on, 2))
+        code, err = synth_in_process(out, 3, capsys)
+    assert code == 1
+    assert "sample 2: failed (OSError: [Errno 28] No space left on device)" in err
+    assert "2 of 3 samples finished, 1 failed" in err
     rows, _ = read_rows(out)
     assert sorted(x["index"] for x in rows) == [0, 1]
     assert verify_dataset(out) == []
