@@ -14,10 +14,11 @@ or removes lashes at the end of the list.
 import numpy as np
 
 from lashgen.model.distributions import trunc_vonmises_ppf_deg, truncnorm_ppf
-from lashgen.model.lashset import LID_CODE, LashSet
+from lashgen.model.lashset import LashSet
 from lashgen.model.params import ANGLES, INDEX, LID_PARAMS, LIDS
 from lashgen.model.prior import default_prior
 from lashgen.model.profiles import integral, inverse_cdf, segment_weights
+from lashgen.seeds import stream
 
 CHUNK = 128
 # one uniform variate per column; the three albedo channels share one (a lash is lighter
@@ -27,20 +28,20 @@ COLUMN = {name: i for i, name in enumerate(COLUMNS)}
 
 
 def as_seed(rng):
-    """An int seed from an int or a numpy Generator."""
+    """An int seed in [0, 2**32) from an int or a numpy Generator (a seed drawn from it)."""
     if isinstance(rng, np.random.Generator):
-        return int(rng.integers(0, 2 ** 63 - 1))
+        return int(rng.integers(0, 2 ** 32))
     seed = int(rng)
-    if seed < 0:
-        raise ValueError(f"seed must be >= 0, got {seed}")
+    if not 0 <= seed < 2 ** 32:
+        raise ValueError(f"seed must be in [0, 2**32), got {seed}")
     return seed
 
 
 def variates(seed, lid, n):
     """(n, len(COLUMNS)) uniform variates of the first n lashes of a lid; row i depends only
-    on (seed, lid, i)."""
+    on (seed, lid, i): chunk c of the lid's named stream ``model.<lid>_variates``."""
     chunks = -(-int(n) // CHUNK)
-    rows = [np.random.default_rng([seed, LID_CODE[lid], c]).random((CHUNK, len(COLUMNS))) for c in range(chunks)]
+    rows = [stream(seed, f"model.{lid}_variates", c).random((CHUNK, len(COLUMNS))) for c in range(chunks)]
     return np.concatenate(rows)[:n] if rows else np.empty((0, len(COLUMNS)))
 
 

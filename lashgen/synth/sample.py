@@ -20,6 +20,7 @@ from lashgen.eye import Morphology, build_eye_region
 from lashgen.fileio import atomic_write_text
 from lashgen.model import default_prior, load_prior, sample_lashes
 from lashgen.camera import Camera, look_at
+from lashgen.seeds import stream
 
 FILES = {  # manifest key -> (folder, extension)
     "image": ("images", ".png"),
@@ -67,7 +68,7 @@ def draw_spec(config, seed, index):
     (config, seed, index)."""
     from lashgen.render.rigs import load_rig
 
-    rng = np.random.default_rng([int(seed), int(index)])
+    rng = stream(seed, "synth.sample", index)
     prior = default_prior() if config["person"]["prior"] is None else load_prior(config["person"]["prior"])
     params = prior.random_person(rng)
     e = config["eye"]
@@ -166,7 +167,7 @@ def render_spec(spec, config, out_dir, *, timings=None, eye=None, flat=False):
     pts, _ = lashes.curves(LASH_SAMPLES)
     vis, uv, depth = point_visibility(mi, scene, info, cam, pts)
     t3 = time.perf_counter()
-    rng = np.random.default_rng([spec.seed, spec.index, 1])
+    rng = stream(spec.seed, "synth.sensor_noise", spec.index)
     exposed = linear * auto_exposure(linear) * 2.0 ** spec.exposure_ev
     noisy = add_sensor_noise(exposed, rng, full_well=spec.full_well, read_noise=spec.read_noise)
     paths = sample_paths(out_dir, spec.index, linear=img["exr"], flat=flat)
