@@ -41,9 +41,9 @@ def lashes_from_fit(fit, eye, *, fallback=None):
     appearance["thickness"] = np.maximum(appearance["thickness"], 1e-4)
     appearance["albedo"] = np.clip(appearance["albedo"], 0.0, 1.0)
     roots, frames, uv = eye.lookup(lid, fit.u, fit.v, return_uv=True)
-    return LashSet(eyelid=lid, u=uv[:, 0].copy(), v=uv[:, 1].copy(), length=fit.length.copy(), curvature=fit.curvature.copy(),
-                   yaw=fit.yaw.copy(), pitch=fit.pitch.copy(), roll=fit.roll.copy(), roots=roots, frames=frames,
-                   **appearance)
+    return LashSet(eyelid=lid, u=uv[:, 0].copy(), v=uv[:, 1].copy(), length=fit.length.copy(),
+                   curvature=fit.curvature.copy(), yaw=fit.yaw.copy(), pitch=fit.pitch.copy(), roll=fit.roll.copy(),
+                   roots=roots, frames=frames, **appearance)
 
 
 def transfer_lashes(fit, to_eye, *, fallback=None):

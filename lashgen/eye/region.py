@@ -24,6 +24,118 @@ from lashgen.eye.morphology import Morphology
 
 LIDS = ("upper", "lower")
 
+# Where the numbers below come from. Anatomical figures are from
+# shared/reference/anthropometry.md; the rest is modelling choice, said as such, with what it
+# was tuned to. "The default eye" is Morphology(): fissure 27.1 x 9.7 mm, eyeball radius 12 mm,
+# iris radius 5.9 mm, so the limbus (iris + LIMBUS_MARGIN) has radius 6.15 mm.
+
+# -- fissure outline (front view), in fractions of the fissure width w / height h
+# The canthal chord's middle sits CHORD_CENTRE_X * w lateral of the pupil centre and
+# CHORD_CENTRE_Y mm below it: the canthi lie at -0.53 w (medial) and +0.47 w (lateral) from the
+# pupil. A choice (no figure in anthropometry.md) that puts the pupil a little lateral of the
+# fissure's middle, as in front photographs of the average eye.
+CHORD_CENTRE_X = -0.03
+CHORD_CENTRE_Y = -0.6  # mm
+# Peaks of the lid margins along the chord (fraction t, inner -> outer) and their fullness
+# (the exponent of the bump: lower is boxier). The upper peak at t = 0.47 lies 0.06 w = 1.6 mm
+# nasal of the pupil on the default eye: anthropometry.md gives the upper-lid peak 1.1 +- 1.3
+# mm from the pupil centre. The lower lid's lowest point, 0.8 mm lateral (t = 0.56), and both
+# fullness values are choices matching front photographs.
+UPPER_PEAK, UPPER_FULLNESS = 0.47, 0.72
+LOWER_PEAK, LOWER_FULLNESS = 0.56, 0.95
+# The fissure height splits 41 % above the pupil centre, 59 % below: on the default eye the
+# upper margin peaks 4.0 mm above the pupil centre, 2.2 mm below the top of the 6.15 mm limbus
+# (anthropometry.md: upper lid 2-3 mm below the top of the cornea), and the lower margin 5.7 mm
+# below it, 0.4 mm above the limbus' bottom (anthropometry.md: at or 1 mm above its bottom).
+UPPER_SHARE = 0.41
+LOWER_SHARE = 0.59
+# A closed eye keeps this slit (mm) between the margins at the middle, narrowing as
+# sin(pi t)^0.5 to the canthi, so the two lash rows and lid margins never intersect (a choice).
+CLOSED_SLIT = 0.25
+
+# -- what the lid margins rest on
+# Conjunctiva (the wet tissue in the corners, an ellipsoid set back behind the eyeball): it
+# reaches CONJUNCTIVA_REACH mm past each canthus (0.53 w medially, 0.47 w laterally), and at
+# least 1.38 / 1.12 eyeball radii medially / laterally; 0.95 r high, 0.90 r deep, so the
+# eyeball shows in front of it in the middle. Choices tuned so that no gap opens at the canthi
+# for any fissure width and tilt in Morphology's ranges.
+CONJUNCTIVA_REACH = 2.5  # mm
+CONJUNCTIVA_MEDIAL, CONJUNCTIVA_LATERAL = 1.38, 1.12  # x eyeball radius, half-widths at least
+CONJUNCTIVA_HEIGHT, CONJUNCTIVA_DEPTH = 0.95, 0.90  # x eyeball radius
+# The caruncle, a Gaussian bump CARUNCLE_HEIGHT mm high whose centre is CARUNCLE_INSET mm
+# lateral of the medial canthus and 0.4 mm below the pupil's level, with 1/e half-widths
+# 1.6 x 1.3 mm (a ~5 x 4 mm mound: a choice, no figure in anthropometry.md).
+CARUNCLE_HEIGHT, CARUNCLE_INSET, CARUNCLE_Y = 1.3, 2.2, -0.4  # mm
+CARUNCLE_HALF_WIDTHS = (1.6, 1.3)  # mm, x and y
+# Sharpness (1/mm) of the smooth maximum of eyeball and conjunctiva depths: it blends them
+# over ~1 / 2.5 = 0.4 mm, so the margins pass from one onto the other without a kink.
+SUPPORT_BLEND = 2.5
+
+# -- lid-margin strip (the implantation areas)
+MARGIN_LIFT = 0.03  # mm off the support, so the margin never dips into the eyeball mesh
+# Width of the margin strip from its posterior edge (on the eyeball) to its anterior edge
+# (lashes grow on the anterior part): CORNER_MARGIN at the canthi plus the upper / lower lid's
+# MARGIN_WIDTH at the middle, tapering as sin(pi t)^0.35; the anterior edge also leans away
+# from the fissure by MARGIN_LEAN. Default eye: 1.75 mm (upper) / 1.5 mm (lower) across at
+# the middle, which model/prior.py's lash-root v profiles assume (~2 / 1.7 mm with the bulge
+# below); lid margins are about 2 mm thick (a choice: anthropometry.md has no figure).
+MARGIN_WIDTH = {"upper": 1.3, "lower": 1.05}  # mm
+CORNER_MARGIN = 0.45  # mm
+MARGIN_LEAN = {"upper": 0.85, "lower": 0.7}  # mm
+MARGIN_TAPER = 0.35  # exponent of sin(pi t)
+MARGIN_BULGE = 0.12  # outward bulge of the rounded margin, fraction of its width
+
+# -- skin away from the margins (depth z as a function of x, y, mm)
+# Lid skin lies on the eyeball LID_SKIN mm thick (upper-lid skin and orbicularis, a choice) and
+# falls off by LID_FALLOFF mm per mm beyond the eyeball's rim. Around it, the face:
+LID_SKIN = 1.2  # mm
+LID_FALLOFF = 3.0
+FACE_BASE = 0.8  # x eyeball radius: the face's depth where brow, nose, temple, cheek add nothing
+# brow ridge: rises BROW_RISE mm above FACE_BASE (a sigmoid centred BROW_Y mm above the pupil,
+# BROW_WIDTH mm wide): 9.6 + 3.6 = 13.2 mm, about the default eye's corneal apex (13.3 mm),
+# so the brow's profile lines up with the cornea in side views; BROW_Y puts it above the upper
+# lid's crease and fold (crease below). A choice: no figure in anthropometry.md.
+BROW_RISE, BROW_Y, BROW_WIDTH = 3.6, 12.5, 2.6  # mm
+# side of the nose: rises NOSE_RISE mm medial of NOSE_X (2.6 mm medial of the default eye's
+# medial canthus at -14.4 mm), over NOSE_WIDTH mm (a choice)
+NOSE_RISE, NOSE_X, NOSE_WIDTH = 4.5, -17.0, 3.0  # mm
+# temple: recedes quadratically (TEMPLE_CURVE mm per mm^2) lateral of TEMPLE_X, above about
+# y = -2 mm (blend over 4 mm); 10 mm further out the skin lies 1.8 mm deeper (a choice)
+TEMPLE_CURVE, TEMPLE_X = 0.018, 9.0  # 1/mm, mm
+# cheek: recedes quadratically below CHEEK_Y (3.3 mm below the default lower margin), and
+# laterally (CHEEK_LATERAL_CURVE beyond CHEEK_X) below the eye (a choice)
+CHEEK_CURVE, CHEEK_Y = 0.012, -9.0  # 1/mm, mm
+CHEEK_LATERAL_CURVE, CHEEK_X = 0.006, 6.0  # 1/mm, mm
+FACE_BLEND = 0.8  # 1/mm, sharpness of the smooth maximum of lid skin and face
+# The region ends on an ellipse REGION_HALF_WIDTH x REGION_HALF_HEIGHT mm around
+# (0, REGION_CENTRE_Y): about twice the reach of the widest view lashgen renders (synth: fov
+# 15.5 deg at 210 mm, a 57 x 43 mm frame, seen from up to 25 deg yaw and 20 deg pitch with
+# the aim point jittered 1.5 mm: ~33 x 23 mm from the lid margin; the capture rig: 33 x 25 mm
+# frames from up to 34 deg), so oblique close-ups never see the edge of the region.
+REGION_HALF_WIDTH, REGION_HALF_HEIGHT, REGION_CENTRE_Y = 56.0, 46.0, 1.0  # mm
+RING_SPACING = 1.8  # skin rings at fractions f^1.8 of the way out: dense near the margin
+MARGIN_BLEND = 2.5  # mm, the margin's depth offset fades into the face over this distance
+# Upper lid crease, fixed in the face (it does not move when the lid closes): CREASE_RISE mm
+# above the open-eye margin at the middle, plus CREASE_OFFSET, fading to the corners; a groove
+# CREASE_DEPTH mm deep (CREASE_WIDTH wide) with the skin fold FOLD_HEIGHT mm high FOLD_ABOVE mm
+# above it (FOLD_WIDTH wide). Lower lid: a soft crease LOWER_CREASE_DEPTH deep LOWER_CREASE_R
+# mm from the margin. Choices matching photographs: anthropometry.md has no crease figures.
+CREASE_RISE, CREASE_OFFSET = 7.0, 0.8  # mm
+CREASE_DEPTH, CREASE_WIDTH = 0.9, 0.8  # mm
+FOLD_HEIGHT, FOLD_ABOVE, FOLD_WIDTH = 0.25, 1.8, 1.5  # mm
+LOWER_CREASE_DEPTH, LOWER_CREASE_R, LOWER_CREASE_WIDTH = 0.3, 6.0, 1.6  # mm
+# Tear meniscus (the wet line where lid meets eyeball): tube radius at the middle, mm. The
+# lower lid holds the larger meniscus (a choice: ~0.2 mm is the usual lower tear-meniscus size).
+TEAR_RADIUS = {"upper": 0.12, "lower": 0.22}
+
+# -- globe (mm)
+LIMBUS_MARGIN = 0.25  # limbus radius = iris radius + this (the sclera overlaps the iris rim)
+SCLERA_EXTENT = 0.92  # the sclera covers polar angles up to 0.92 pi from the gaze axis
+IRIS_SETBACK = 0.75  # iris plane behind the limbus plane (the anterior chamber in front)
+CORNEA_BACK = 0.15  # the closed cornea volume ends this far behind the iris plane
+IRIS_CONE = 0.12  # the pupil margin sits this much forward of the iris root
+SKIN_UV_SPAN = 80.0  # mm of skin across the planar texture coordinates
+
 
 @dataclass
 class Mesh:
@@ -80,13 +192,13 @@ class EyeRegion:
         eyelid = np.asarray(eyelid)
         u, v = np.asarray(u, dtype=np.float64), np.asarray(v, dtype=np.float64)
         n = len(eyelid)
-        roots, frames, uv = np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 2))
+        out = (np.empty((n, 3)), np.empty((n, 3, 3))) + ((np.empty((n, 2)),) if return_uv else ())
         for i, lid in enumerate(LIDS):
             sel = eyelid == i
             if sel.any():
-                roots[sel], frames[sel], uv[sel] = self.implantation_area(lid).lookup(u[sel], v[sel],
-                                                                                      return_uv=True)
-        return (roots, frames, uv) if return_uv else (roots, frames)
+                for a, part in zip(out, self.implantation_area(lid).lookup(u[sel], v[sel], return_uv=return_uv)):
+                    a[sel] = part
+        return out
 
     def describe(self):
         if self.morphology is not None:
@@ -117,29 +229,28 @@ def fissure_outline(m, t):
     """
     w, h = m.fissure_width, m.fissure_height
     tilt = np.radians(m.canthal_tilt)
-    # pupil roughly centred, a little lateral of the chord's middle (canthi at about
-    # -0.53 w and +0.47 w, y ~ -0.6); the tilt turns the chord about its middle
+    # pupil a little lateral of the chord's middle (CHORD_CENTRE_*); the tilt turns the
+    # chord about its middle
     d = np.array([np.cos(tilt), np.sin(tilt)]) * w
-    medial = np.array([-0.03 * w, -0.6]) - d / 2
+    medial = np.array([CHORD_CENTRE_X * w, CHORD_CENTRE_Y]) - d / 2
     chord = medial[None] + t[:, None] * d[None]
     normal = np.array([-np.sin(tilt), np.cos(tilt)])
-    # upper lid peak slightly nasal of the pupil (about 1 mm), lower lid lowest slightly
-    # lateral; the upper margin sits ~2 mm below the top of the cornea, the lower at its
-    # bottom (anthropometry.md, "lid margins"): 41 % of the height above the pupil.
-    up = _bump(t, 0.47, 0.72)
-    lo = _bump(t, 0.56, 0.95)
+    # upper lid peak slightly nasal of the pupil, lower lid lowest slightly lateral; the
+    # height splits UPPER_SHARE above the pupil, LOWER_SHARE below (see the top)
+    up = _bump(t, UPPER_PEAK, UPPER_FULLNESS)
+    lo = _bump(t, LOWER_PEAK, LOWER_FULLNESS)
     y_chord = chord[:, 1]
     t_peak_u = t[np.argmax(up)]
     t_peak_l = t[np.argmax(lo)]
     chord_y_peak_u = medial[1] + t_peak_u * d[1]
     chord_y_peak_l = medial[1] + t_peak_l * d[1]
-    h_up = 0.41 * h - chord_y_peak_u
-    h_lo = 0.59 * h + chord_y_peak_l
+    h_up = UPPER_SHARE * h - chord_y_peak_u
+    h_lo = LOWER_SHARE * h + chord_y_peak_l
     upper_open = chord + normal[None] * (h_up * up)[:, None]
     lower = chord - normal[None] * (h_lo * lo)[:, None]
-    # closing: the upper margin comes down onto the lower one, keeping a 0.25 mm slit
+    # closing: the upper margin comes down onto the lower one, keeping a CLOSED_SLIT slit
     a = float(m.aperture)
-    gap = 0.25 * np.sin(np.pi * t) ** 0.5
+    gap = CLOSED_SLIT * np.sin(np.pi * t) ** 0.5
     closed = lower + normal[None] * gap[:, None]
     upper = closed + a * (upper_open - closed)
     del y_chord
@@ -159,10 +270,13 @@ def _conjunctiva_z(x, y, m):
     the eyeball shows in front of it; the caruncle is a bump at the inner corner."""
     r, w = m.eyeball_radius, m.fissure_width
     # wide enough to reach past both canthi, whatever the fissure width and tilt
-    ax = np.where(x < 0, np.maximum(1.38 * r, 0.53 * w + 2.5), np.maximum(1.12 * r, 0.47 * w + 2.5))
-    z = _ellipsoid_z(x, y, ax, 0.95 * r, 0.90 * r)
-    cx = -0.53 * w + 2.2
-    caruncle = 1.3 * np.exp(-(((x - cx) / 1.6) ** 2 + ((y + 0.4) / 1.3) ** 2))
+    medial_canthus, lateral_canthus = (CHORD_CENTRE_X - 0.5) * w, (CHORD_CENTRE_X + 0.5) * w
+    ax = np.where(x < 0, np.maximum(CONJUNCTIVA_MEDIAL * r, -medial_canthus + CONJUNCTIVA_REACH),
+                  np.maximum(CONJUNCTIVA_LATERAL * r, lateral_canthus + CONJUNCTIVA_REACH))
+    z = _ellipsoid_z(x, y, ax, CONJUNCTIVA_HEIGHT * r, CONJUNCTIVA_DEPTH * r)
+    cx = medial_canthus + CARUNCLE_INSET
+    hx, hy = CARUNCLE_HALF_WIDTHS
+    caruncle = CARUNCLE_HEIGHT * np.exp(-(((x - cx) / hx) ** 2 + ((y - CARUNCLE_Y) / hy) ** 2))
     return z + caruncle
 
 
@@ -178,7 +292,7 @@ def support_z(x, y, m):
     # the eyeball onto the conjunctiva
     a, b = _globe_z(x, y, m), _conjunctiva_z(x, y, m)
     hi = np.maximum(a, b)
-    k = 2.5
+    k = SUPPORT_BLEND
     with np.errstate(invalid="ignore"):
         soft = hi + np.log(np.exp(k * (a - hi)) + np.exp(k * (b - hi))) / k
     return np.where(np.isfinite(hi), soft, hi)
@@ -192,19 +306,21 @@ def _support_normal(x, y, m, h=1e-3):
 
 
 def _skin_far_z(x, y, m):
-    """Skin depth away from the lid margins: lid skin lying on the eyeball (1.2 mm thick)
+    """Skin depth away from the lid margins: lid skin lying on the eyeball (LID_SKIN thick)
     blended (smooth max) with the face around the orbit: brow ridge above (at about the
-    corneal apex depth), nose side medially, temple receding laterally, cheek below."""
+    corneal apex depth), nose side medially, temple receding laterally, cheek below (the
+    constants at the top say where each number comes from)."""
     r = m.eyeball_radius
-    q = (r + 1.2) ** 2 - x ** 2 - y ** 2
-    lid = np.sqrt(np.maximum(q, 0.0)) - 3.0 * np.maximum(-q, 0.0) / (r + 1.2)
-    base = r * 0.8
-    brow = 3.6 / (1 + np.exp(-(y - 12.5) / 2.6))
-    nose = 4.5 / (1 + np.exp((x + 17.0) / 3.0))
-    temple = -0.018 * np.maximum(x - 9.0, 0.0) ** 2 * (1 / (1 + np.exp(-(y + 2) / 4)))
-    cheek = -0.012 * np.maximum(-y - 9.0, 0.0) ** 2 - 0.006 * np.maximum(x - 6.0, 0.0) ** 2 / (1 + np.exp(y / 3))
+    q = (r + LID_SKIN) ** 2 - x ** 2 - y ** 2
+    lid = np.sqrt(np.maximum(q, 0.0)) - LID_FALLOFF * np.maximum(-q, 0.0) / (r + LID_SKIN)
+    base = r * FACE_BASE
+    brow = BROW_RISE / (1 + np.exp(-(y - BROW_Y) / BROW_WIDTH))
+    nose = NOSE_RISE / (1 + np.exp((x - NOSE_X) / NOSE_WIDTH))
+    temple = -TEMPLE_CURVE * np.maximum(x - TEMPLE_X, 0.0) ** 2 * (1 / (1 + np.exp(-(y + 2) / 4)))
+    cheek = -CHEEK_CURVE * np.maximum(-y + CHEEK_Y, 0.0) ** 2 \
+        - CHEEK_LATERAL_CURVE * np.maximum(x - CHEEK_X, 0.0) ** 2 / (1 + np.exp(y / 3))
     face = base + brow + nose + temple + cheek
-    k = 0.8
+    k = FACE_BLEND
     hi = np.maximum(lid, face)
     return hi + np.log(np.exp(k * (lid - hi)) + np.exp(k * (face - hi))) / k
 
@@ -235,7 +351,7 @@ def lid_margin(m, lid, n_u, n_v):
     t_fine = np.linspace(0, 1, 1201)
     upper, lower = fissure_outline(m, t_fine)
     xy = upper if lid == "upper" else lower
-    posterior = np.column_stack([xy, support_z(xy[:, 0], xy[:, 1], m) + 0.03])
+    posterior = np.column_stack([xy, support_z(xy[:, 0], xy[:, 1], m) + MARGIN_LIFT])
     normal = _support_normal(xy[:, 0], xy[:, 1], m)
     tangent = np.gradient(posterior, axis=0)
     tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
@@ -245,9 +361,9 @@ def lid_margin(m, lid, n_u, n_v):
     if lid == "lower":
         away = -away
     # margin thickness (radial) and lean away from the fissure, thinning to the corners
-    taper = np.sin(np.pi * t_fine) ** 0.35
-    thickness = (1.3 if lid == "upper" else 1.05) * taper + 0.45
-    lean = (0.85 if lid == "upper" else 0.7) * taper
+    taper = np.sin(np.pi * t_fine) ** MARGIN_TAPER
+    thickness = MARGIN_WIDTH[lid] * taper + CORNER_MARGIN
+    lean = MARGIN_LEAN[lid] * taper
     # where the support slopes towards the fissure (canthi of tilted eyes), drop the part of
     # its normal that points into the opening, so the margin never folds back over itself
     into = np.minimum(np.einsum("ij,ij->i", normal, away), 0.0)
@@ -263,7 +379,7 @@ def lid_margin(m, lid, n_u, n_v):
     # the margin is rounded: bulge the strip a little outward in the middle
     nrm = np.stack([np.interp(t_u, t_fine, normal[:, j]) for j in range(3)], axis=1)
     width = np.linalg.norm(ant - post, axis=1)
-    bulge = 0.12 * width[:, None, None] * np.sin(np.pi * f)[None, :, None] * nrm[:, None, :]
+    bulge = MARGIN_BULGE * width[:, None, None] * np.sin(np.pi * f)[None, :, None] * nrm[:, None, :]
     grid = post[:, None] + f[None, :, None] * (ant - post)[:, None] + bulge
     steps = np.linalg.norm(np.diff(grid, axis=1), axis=2)
     v = np.concatenate([np.zeros((n_u, 1)), np.cumsum(steps, axis=1)], axis=1)
@@ -299,30 +415,33 @@ def _skin_lid(m, lid, margin_grid, n_rings):
     a2 = anterior[:, :2]
     s = np.linspace(0, 1, n_u)
     phi = np.pi * (1 - s) if lid == "upper" else np.pi * (1 + s)
-    center = np.array([0.0, 1.0])
-    # far enough out that oblique close-ups never see the edge of the region
-    border = center + np.stack([56.0 * np.cos(phi), 46.0 * np.sin(phi)], axis=1)
-    f = (np.arange(1, n_rings + 1) / n_rings) ** 1.8
+    center = np.array([0.0, REGION_CENTRE_Y])
+    # far enough out that oblique close-ups never see the edge of the region (REGION_*)
+    border = center + np.stack([REGION_HALF_WIDTH * np.cos(phi), REGION_HALF_HEIGHT * np.sin(phi)], axis=1)
+    f = (np.arange(1, n_rings + 1) / n_rings) ** RING_SPACING
     xy = a2[:, None] + f[None, :, None] * (border - a2)[:, None]  # (n_u, K, 2)
     x, y = xy[..., 0], xy[..., 1]
     r = np.linalg.norm(xy - a2[:, None], axis=2)
     far = _skin_far_z(x, y, m)
     offset = anterior[:, 2] - _skin_far_z(a2[:, 0], a2[:, 1], m)
-    z = far + offset[:, None] * np.exp(-r / 2.5)
+    z = far + offset[:, None] * np.exp(-r / MARGIN_BLEND)
     if lid == "upper":
-        # lid crease ~7.5 mm above the open-eye margin, fixed in the face (it does not move
-        # when the lid closes), fading out towards the corners, with the skin fold above it
+        # lid crease CREASE_RISE + CREASE_OFFSET above the open-eye margin, fixed in the face
+        # (it does not move when the lid closes), fading out towards the corners, with the
+        # skin fold above it
         t = np.linspace(0, 1, 400)
         open_upper, _ = fissure_outline(m.replace(aperture=1.0), t)
         tx = np.interp(x, open_upper[:, 0], t)
-        crease_y = np.interp(x, open_upper[:, 0], open_upper[:, 1]) + 7.0 * np.sin(np.pi * tx) ** 0.6 + 0.8
+        crease_y = np.interp(x, open_upper[:, 0], open_upper[:, 1]) + CREASE_RISE * np.sin(np.pi * tx) ** 0.6 \
+            + CREASE_OFFSET
         dy = y - crease_y
         w = np.sin(np.pi * tx) ** 2
-        z += w * (-0.9 * np.exp(-(dy / 0.8) ** 2) + 0.25 * np.exp(-((dy - 1.8) / 1.5) ** 2))
+        z += w * (-CREASE_DEPTH * np.exp(-(dy / CREASE_WIDTH) ** 2)
+                  + FOLD_HEIGHT * np.exp(-((dy - FOLD_ABOVE) / FOLD_WIDTH) ** 2))
     else:
         # a soft lower-lid crease, fading out towards the corners
         w = np.sin(np.pi * s)[:, None] ** 2
-        z += w * (-0.3 * np.exp(-((r - 6.0) / 1.6) ** 2))
+        z += w * (-LOWER_CREASE_DEPTH * np.exp(-((r - LOWER_CREASE_R) / LOWER_CREASE_WIDTH) ** 2))
     rings = np.concatenate([xy, z[..., None]], axis=2)
     grid = np.concatenate([margin_grid, rings], axis=1)  # (n_u, n_v + K, 3)
     return grid
@@ -340,6 +459,8 @@ def _tear_meniscus(margin_grid, radius, name):
     across -= np.einsum("ij,ij->i", across, tangent)[:, None] * tangent
     across /= np.maximum(np.linalg.norm(across, axis=1, keepdims=True), 1e-12)
     other = np.cross(tangent, across)
+    # tapering to nothing at the corners; the tube's centre sits 0.6 radii off the margin's
+    # posterior edge across the lid, so it half fills the lid-eyeball angle
     r = radius * np.sin(np.pi * np.linspace(0, 1, n_u)) ** 0.5
     theta = np.linspace(0, 2 * np.pi, 9)[:-1]
     ring = np.cos(theta)[None, :, None] * across[:, None] + np.sin(theta)[None, :, None] * other[:, None]
@@ -357,11 +478,11 @@ def _conjunctiva_mesh(m, n_u, n_v):
     t = np.linspace(0, 1, n_u)
     upper, lower = fissure_outline(m, t)
     f = np.linspace(0, 1, n_v)
-    # extend a little under the lids so no gap shows at the margins
+    # extend 0.8 mm under the lids so no gap shows at the margins, and pull the corner
+    # columns 0.6 mm beyond the canthi (choices: just enough at Morphology's extremes)
     up = upper + np.array([0, 0.8]) * np.sin(np.pi * t)[:, None]
     lo = lower - np.array([0, 0.8]) * np.sin(np.pi * t)[:, None]
     xy = lo[:, None] + f[None, :, None] * (up - lo)[:, None]
-    # pull the corner columns out a little beyond the canthi
     xy[0, :, 0] -= 0.6
     xy[-1, :, 0] += 0.6
     z = _conjunctiva_z(xy[..., 0], xy[..., 1], m)
@@ -369,7 +490,7 @@ def _conjunctiva_mesh(m, n_u, n_v):
     verts = np.concatenate([xy, z[..., None]], axis=2).reshape(-1, 3)
     faces = grid_faces(n_u, n_v)
     faces = _outward_orientation(verts, faces, np.tile([0.0, 0.0, 1.0], (len(verts), 1)))
-    # drop the part inside the eyeball (it would show through the cornea)
+    # drop the part inside the eyeball, 0.05 mm in (it would show through the cornea)
     inside = np.linalg.norm(verts, axis=1) < m.eyeball_radius - 0.05
     faces = faces[~inside[faces].all(axis=1)]
     uv = np.stack(np.meshgrid(t, f, indexing="ij"), axis=-1).reshape(-1, 2)
@@ -406,18 +527,18 @@ def _disk(r0, r1, z, n_r, n_phi, *, facing=1.0, cone=0.0):
 
 def globe_meshes(m, detail):
     r = m.eyeball_radius
-    rho = m.iris_radius + 0.25  # limbus
+    rho = m.iris_radius + LIMBUS_MARGIN  # limbus
     z_limbus = np.sqrt(r ** 2 - rho ** 2)
     theta_l = np.arcsin(rho / r)
     n_phi = 48 * detail
-    sv, sf, suv = _sphere_band(r, 0.0, theta_l, np.pi * 0.92, 24 * detail, n_phi)
+    sv, sf, suv = _sphere_band(r, 0.0, theta_l, np.pi * SCLERA_EXTENT, 24 * detail, n_phi)
     meshes = {"sclera": Mesh("sclera", sv, sf, suv, "sclera")}
     # cornea: spherical cap meeting the sclera at the limbus, closed behind the iris
     rc = m.cornea_radius
     zc = z_limbus - np.sqrt(rc ** 2 - rho ** 2)
     cv, cf, cuv = _sphere_band(rc, zc, 0.0, np.arcsin(rho / rc), 10 * detail, n_phi)
-    z_iris = z_limbus - 0.75
-    z_back = z_iris - 0.15
+    z_iris = z_limbus - IRIS_SETBACK
+    z_back = z_iris - CORNEA_BACK
     # side wall from the limbus down to the back plane (inside the sclera, never seen)
     wall_z = np.linspace(z_limbus, z_back, 3)
     ph = np.linspace(0, 2 * np.pi, n_phi + 1)
@@ -433,10 +554,12 @@ def globe_meshes(m, detail):
         off += len(v_)
     meshes["cornea"] = Mesh("cornea", np.concatenate(verts), np.concatenate(faces), None, "cornea")
     # iris: a shallow cone (the pupil margin sits a little forward), pupil a dark disk
-    iv, if_, iuv = _disk(m.pupil_radius, m.iris_radius + 0.2, z_iris, 8 * detail, n_phi, cone=0.12)
+    # (the iris disc runs 0.2 mm under the limbus; the pupil disc overlaps the iris by 0.02 mm
+    # and sits 0.02 mm behind its margin, so no seam shows)
+    iv, if_, iuv = _disk(m.pupil_radius, m.iris_radius + 0.2, z_iris, 8 * detail, n_phi, cone=IRIS_CONE)
     meshes["iris"] = Mesh("iris", iv, if_, iuv, "iris")
-    pv, pf, puv = _disk(0.0, m.pupil_radius + 0.02, z_iris + 0.12 * (m.iris_radius + 0.2 - m.pupil_radius) - 0.02,
-                        3, n_phi)
+    pv, pf, puv = _disk(0.0, m.pupil_radius + 0.02,
+                        z_iris + IRIS_CONE * (m.iris_radius + 0.2 - m.pupil_radius) - 0.02, 3, n_phi)
     meshes["pupil"] = Mesh("pupil", pv, pf, puv, "pupil")
     return meshes
 
@@ -453,6 +576,8 @@ def build_eye_region(morphology=None, *, detail=2):
     detail = int(detail)
     if detail < 1:
         raise ValueError(f"detail must be >= 1, got {detail}")
+    # mesh resolution: 64 points per detail along each lid (0.5 mm apart on a 30 mm lid at
+    # detail 1), 6 across the margin, 28 skin rings per detail out to the region's edge
     n_u, n_v, n_rings = 64 * detail, 6, 28 * detail
     meshes = globe_meshes(m, detail)
     meshes["conjunctiva"] = _conjunctiva_mesh(m, 40 * detail, 10)
@@ -470,7 +595,7 @@ def build_eye_region(morphology=None, *, detail=2):
         skin_ids[lid] = offset + (np.arange(n_u)[:, None] * width + np.arange(n_v)[None, :]).ravel()
         offset += skin.shape[0] * width
         landmarks[f"{lid}_margin"] = grid[:, -1].copy()
-        meshes[f"tear_{lid}"] = _tear_meniscus(grid, 0.22 if lid == "lower" else 0.12, f"tear_{lid}")
+        meshes[f"tear_{lid}"] = _tear_meniscus(grid, TEAR_RADIUS[lid], f"tear_{lid}")
     # skin: both lids; orient faces outward (towards +z on average)
     verts, faces, off = [], [], 0
     for g in skin_parts:
@@ -480,7 +605,7 @@ def build_eye_region(morphology=None, *, detail=2):
         faces.append(_outward_orientation(g.reshape(-1, 3), f, np.tile([0.0, 0.0, 1.0], (nu * nk, 1))) + off)
         off += nu * nk
     sv = np.concatenate(verts)
-    skin_uv = sv[:, :2] / 80.0 + 0.5  # planar texture coordinates, 80 mm across
+    skin_uv = sv[:, :2] / SKIN_UV_SPAN + 0.5  # planar texture coordinates
     meshes["skin"] = Mesh("skin", sv, np.concatenate(faces), skin_uv, "skin")
     landmarks["inner_corner"] = landmarks["upper_margin"][0].copy()
     landmarks["outer_corner"] = landmarks["upper_margin"][-1].copy()

@@ -22,6 +22,20 @@ from lashgen.model import profiles
 _SERIES_TURN = 1e-4
 
 
+def _arc_terms(s, k):
+    """y, z of ``arc_yz`` and the sin(ks), sin^2(ks / 2) they were made of."""
+    s = np.asarray(s, dtype=np.float64)
+    k = np.asarray(k, dtype=np.float64)
+    ks = k * s
+    small = np.abs(ks) < _SERIES_TURN
+    k_safe = np.where(np.abs(k) > 0, k, 1.0)
+    sin = np.sin(ks)
+    half_sq = np.sin(0.5 * ks) ** 2
+    z = np.where(small, s * (1 - ks * ks / 6), sin / k_safe)
+    y = np.where(small, 0.5 * ks * s * (1 - ks * ks / 12), 2.0 * half_sq / k_safe)
+    return y, z, sin, half_sq
+
+
 def arc_yz(s, k):
     """Local (y, z) of the point at arc length s on canonical arcs of curvature k.
 
@@ -38,13 +52,7 @@ def arc_yz(s, k):
     -------
     y, z : (...) float, mm (the arc starts at the origin along +z and curls to +y)
     """
-    s = np.asarray(s, dtype=np.float64)
-    k = np.asarray(k, dtype=np.float64)
-    ks = k * s
-    small = np.abs(ks) < _SERIES_TURN
-    k_safe = np.where(np.abs(k) > 0, k, 1.0)
-    z = np.where(small, s * (1 - ks * ks / 6), np.sin(ks) / k_safe)
-    y = np.where(small, 0.5 * ks * s * (1 - ks * ks / 12), 2.0 * np.sin(0.5 * ks) ** 2 / k_safe)
+    y, z, _, _ = _arc_terms(s, k)
     return y, z
 
 
@@ -64,11 +72,10 @@ def arc_local(length, curvature, samples):
     length = np.asarray(length, dtype=np.float64)
     k = np.radians(np.asarray(curvature, dtype=np.float64))[:, None]
     s = length[:, None] * np.linspace(0.0, 1.0, int(samples))[None, :]
-    y, z = arc_yz(s, k)
-    ks = k * s
+    y, z, sin, half_sq = _arc_terms(s, k)
     zero = np.zeros_like(s)
     points = np.stack([zero, y, z], axis=-1)
-    tangents = np.stack([zero, np.sin(ks), np.cos(ks)], axis=-1)
+    tangents = np.stack([zero, sin, 1.0 - 2.0 * half_sq], axis=-1)  # (0, sin ks, cos ks)
     return points, tangents
 
 
@@ -112,5 +119,7 @@ def along_lash(control, samples):
     """Profile control points along the lash (n, p[, c]) evaluated at ``samples`` points
     equally spaced root -> tip: (n, samples[, c])."""
     control = np.asarray(control, dtype=np.float64)
-    x = np.broadcast_to(np.linspace(0.0, 1.0, int(samples)), (len(control), int(samples)))
-    return profiles.evaluate_rows(control, x)
+    x = np.linspace(0.0, 1.0, int(samples))
+    if control.ndim == 2:
+        return profiles.evaluate(control, x)
+    return np.moveaxis(profiles.evaluate(np.moveaxis(control, 1, -1), x), -1, 1)

@@ -3,6 +3,18 @@
 A config file (JSON) holds any subset of these sections and keys; ranges are
 ``[low, high]``. Unknown keys, wrong types and values outside the allowed bounds are
 errors naming the file, the key and the allowed range.
+
+Where the eye-aperture defaults come from (aperture: 1 open in straight gaze, 0.5 half
+closed, 0 closed, as ``lashgen.eye.morphology.APERTURES``; the fissure height itself varies
+with ``fissure_height``):
+- open eyes, uniform in [0.85, 1]: the upper lid rests 2-3 mm below the top of the cornea
+  (``shared/reference/anthropometry.md``, lid margins), a 1 mm spread that is ~10 % of the
+  9.7 mm fissure height; the range widens that to 15 % for relaxed, slightly lowered gaze (a
+  choice: no source gives the distribution of lid positions);
+- half-closed eyes, normal with mean 0.5 (``APERTURES['half-closed']``) and sd 0.1, so 95 %
+  lie in 0.3-0.7, from drowsy to squinting (a choice, no source);
+- the shares 0.82 / 0.14 / 0.04 of open / half-closed / closed eyes are a choice that keeps
+  most samples useful for lash segmentation while every state is represented.
 """
 
 import copy
@@ -50,7 +62,10 @@ SPEC = {
         "fissure_height": ([7.5, 11.9], (6.0, 14.0), "mm"),
         "canthal_tilt": ([0.0, 8.0], (-4.0, 14.0), "deg"),
         "open": (0.82, (0.0, 1.0), "probability of an open eye"),
-        "half_closed": (0.14, (0.0, 1.0), "probability of a half-closed eye (the rest: closed)"),
+        "half_closed": (0.14, (0.0, 1.0), "probability of a half-closed eye (the rest: closed, aperture 0)"),
+        "open_aperture": ([0.85, 1.0], (0.0, 1.0), "aperture of an open eye, uniform (1 = straight gaze)"),
+        "half_closed_aperture": (0.5, (0.0, 1.0), "mean aperture of a half-closed eye (normal, clipped to [0, 1])"),
+        "half_closed_aperture_sd": (0.1, (0.0, 0.5), "sd of a half-closed eye's aperture"),
         "pupil_radius": ([1.2, 3.2], (0.8, 4.0), "mm"),
         "left": (0.5, (0.0, 1.0), "probability of a left eye"),
     },

@@ -16,7 +16,7 @@ import time
 
 import numpy as np
 
-from lashgen.eye import Morphology, build_eye_region
+from lashgen.eye import APERTURES, Morphology, build_eye_region
 from lashgen.fileio import atomic_write_text
 from lashgen.model import default_prior, load_prior, sample_lashes
 from lashgen.camera import Camera, look_at
@@ -73,8 +73,12 @@ def draw_spec(config, seed, index):
     params = prior.random_person(rng)
     e = config["eye"]
     u = rng.random()
-    aperture = 1.0 - 0.15 * rng.random() if u < e["open"] else (0.5 + 0.1 * rng.normal()) \
-        if u < e["open"] + e["half_closed"] else 0.0
+    if u < e["open"]:
+        aperture = _u(rng, e["open_aperture"])
+    elif u < e["open"] + e["half_closed"]:
+        aperture = e["half_closed_aperture"] + e["half_closed_aperture_sd"] * rng.normal()
+    else:
+        aperture = APERTURES["closed"]
     morph = Morphology(fissure_width=_u(rng, e["fissure_width"]), fissure_height=_u(rng, e["fissure_height"]),
                        canthal_tilt=_u(rng, e["canthal_tilt"]), aperture=float(np.clip(aperture, 0, 1)),
                        pupil_radius=_u(rng, e["pupil_radius"]), side="left" if rng.random() < e["left"] else "right")

@@ -31,6 +31,8 @@ def test_partial_config_overrides_only_its_keys(tmp_path):
     ({"look": {"lash_model": "fur"}}, r"look.lash_model: 'fur' is not hair or diffuse"),
     ({"look": {"iris": {"purple": 1}}}, r"look.iris: must map colours"),
     ({"eye": {"open": 0.9, "half_closed": 0.5}}, r"eye.open \+ eye.half_closed: must not exceed 1"),
+    ({"eye": {"open_aperture": [0.5, 1.2]}}, r"eye.open_aperture: \[0.5, 1.2\] is outside the allowed range \[0, 1\]"),
+    ({"eye": {"half_closed_aperture_sd": -0.1}}, r"eye.half_closed_aperture_sd: -0.1 is outside the allowed range"),
     ({"version": 3}, r"version: 3 is not supported"),
 ])
 def test_bad_configs_name_file_key_and_range(tmp_path, cfg, message):

@@ -38,6 +38,17 @@ def test_specs_respect_the_config_ranges():
         assert 25.0 <= s.morphology["fissure_width"] <= 25.5
 
 
+def test_eye_apertures_follow_the_config():
+    cfg = tiny_config()
+    cfg["eye"].update(open=1.0, half_closed=0.0, open_aperture=[0.9, 0.95])
+    opened = [draw_spec(cfg, 2, i).morphology["aperture"] for i in range(12)]
+    assert all(0.9 <= a <= 0.95 for a in opened) and len(set(opened)) == 12
+    cfg["eye"].update(open=0.0, half_closed=1.0, half_closed_aperture=0.3, half_closed_aperture_sd=0.0)
+    assert {draw_spec(cfg, 2, i).morphology["aperture"] for i in range(4)} == {0.3}
+    cfg["eye"].update(half_closed=0.0)
+    assert {draw_spec(cfg, 2, i).morphology["aperture"] for i in range(4)} == {0.0}
+
+
 @pytest.fixture(scope="module")
 def rendered_twice(tmp_path_factory):
     cfg = tiny_config()
