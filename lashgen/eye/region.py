@@ -64,7 +64,7 @@ CONJUNCTIVA_MEDIAL, CONJUNCTIVA_LATERAL = 1.38, 1.12  # x eyeball radius, half-w
 CONJUNCTIVA_HEIGHT, CONJUNCTIVA_DEPTH = 0.95, 0.90  # x eyeball radius
 # The caruncle, a Gaussian bump CARUNCLE_HEIGHT mm high whose centre is CARUNCLE_INSET mm
 # lateral of the medial canthus and 0.4 mm below the pupil's level, with 1/e half-widths
-# 1.6 x 1.3 mm (a ~5 x 4 mm mound: a choice, no figure in anthropometry.md).
+# 1.6 x 1.3 mm (a choice, no figure in anthropometry.md).
 CARUNCLE_HEIGHT, CARUNCLE_INSET, CARUNCLE_Y = 1.3, 2.2, -0.4  # mm
 CARUNCLE_HALF_WIDTHS = (1.6, 1.3)  # mm, x and y
 # Sharpness (1/mm) of the smooth maximum of eyeball and conjunctiva depths: it blends them
@@ -76,9 +76,10 @@ MARGIN_LIFT = 0.03  # mm off the support, so the margin never dips into the eyeb
 # Width of the margin strip from its posterior edge (on the eyeball) to its anterior edge
 # (lashes grow on the anterior part): CORNER_MARGIN at the canthi plus the upper / lower lid's
 # MARGIN_WIDTH at the middle, tapering as sin(pi t)^0.35; the anterior edge also leans away
-# from the fissure by MARGIN_LEAN. Default eye: 1.75 mm (upper) / 1.5 mm (lower) across at
-# the middle, which model/prior.py's lash-root v profiles assume (~2 / 1.7 mm with the bulge
-# below); lid margins are about 2 mm thick (a choice: anthropometry.md has no figure).
+# from the fissure by MARGIN_LEAN. Default eye, at the middle: 1.75 / 1.5 mm (upper / lower)
+# out from the support and 0.85 / 0.7 mm aside, a strip ~1.9 / 1.7 mm across: the widths
+# model/prior.py's lash-root v profiles assume (~2 / 1.7 mm); lid margins are about 2 mm thick
+# (a choice: anthropometry.md has no figure).
 MARGIN_WIDTH = {"upper": 1.3, "lower": 1.05}  # mm
 CORNER_MARGIN = 0.45  # mm
 MARGIN_LEAN = {"upper": 0.85, "lower": 0.7}  # mm
@@ -108,9 +109,9 @@ CHEEK_CURVE, CHEEK_Y = 0.012, -9.0  # 1/mm, mm
 CHEEK_LATERAL_CURVE, CHEEK_X = 0.006, 6.0  # 1/mm, mm
 FACE_BLEND = 0.8  # 1/mm, sharpness of the smooth maximum of lid skin and face
 # The region ends on an ellipse REGION_HALF_WIDTH x REGION_HALF_HEIGHT mm around
-# (0, REGION_CENTRE_Y): about twice the reach of the widest view lashgen renders (synth: fov
-# 15.5 deg at 210 mm, a 57 x 43 mm frame, seen from up to 25 deg yaw and 20 deg pitch with
-# the aim point jittered 1.5 mm: ~33 x 23 mm from the lid margin; the capture rig: 33 x 25 mm
+# (0, REGION_CENTRE_Y): 1.7 x 1.9 times the reach of the widest view lashgen renders (synth:
+# fov 15.5 deg at 210 mm, a 57 x 43 mm frame, seen from up to 25 deg yaw and 20 deg pitch with
+# the aim point jittered 1.5 mm: ~33 x 24 mm from the lid margin; the capture rig: 33 x 25 mm
 # frames from up to 34 deg), so oblique close-ups never see the edge of the region.
 REGION_HALF_WIDTH, REGION_HALF_HEIGHT, REGION_CENTRE_Y = 56.0, 46.0, 1.0  # mm
 RING_SPACING = 1.8  # skin rings at fractions f^1.8 of the way out: dense near the margin
