@@ -29,13 +29,12 @@ import numpy as np  # noqa: E402
 from scipy import stats  # noqa: E402
 
 from lashgen.eye import default_eye  # noqa: E402
-from lashgen.estimate.lashfit import THETA, closest_arc_length, fit_lashes, model_frames  # noqa: E402
+from lashgen.estimate.lashfit import THETA, arc_offsets, fit_lashes, model_frames  # noqa: E402
 from lashgen.estimate.prepare import prepare_strands  # noqa: E402
 from lashgen.estimate.setparams import (density_standard_errors, estimate_params, profile_standard_errors,  # noqa: E402
                                    smoothed_density)
 from lashgen.estimate.synthetic import arc_points, defective_strands  # noqa: E402
 from lashgen.model import Strands, default_params, default_prior, sample_lashes  # noqa: E402
-from lashgen.model.lash import arc_yz  # noqa: E402
 from lashgen.model.params import INDEX, LIDS  # noqa: E402
 from lashgen.model.profiles import evaluate  # noqa: E402
 
@@ -56,11 +55,8 @@ def curve_error(fit, lashes, length):
     pts, _ = arc_points(lashes, np.zeros(len(lashes)), length, 24)
     roots, frames = default_eye().lookup(fit.eyelid, fit.u, fit.v)
     m = model_frames(frames, fit.yaw, fit.pitch, fit.roll)
-    q = np.matmul(pts - roots[:, None], m)
-    k = np.radians(fit.curvature)
-    s = closest_arc_length(q, k, fit.length)
-    y, z = arc_yz(s, k[:, None])
-    d2 = q[..., 0] ** 2 + (q[..., 1] - y) ** 2 + (q[..., 2] - z) ** 2
+    off, _ = arc_offsets(np.matmul(pts - roots[:, None], m), np.radians(fit.curvature), fit.length)
+    d2 = off[..., 0] ** 2 + off[..., 1] ** 2 + off[..., 2] ** 2
     return np.sqrt(d2.mean(axis=1))
 
 

@@ -166,6 +166,27 @@ def closest_arc_length(q, k, length):
     return np.minimum(np.maximum(s, 0.0), length)
 
 
+def arc_offsets(q, k, length):
+    """Offsets of local points from their nearest points on canonical arcs.
+
+    Parameters
+    ----------
+    q : (n, m, 3) float, mm, points in the lashes' local frames
+    k : (n,) float, rad/mm; length : (n,) float, mm
+
+    Returns
+    -------
+    offsets : (n, m, 3) float, mm, each point minus its nearest arc point (local frame);
+    s : (n, m) float, arc length of that nearest point
+    """
+    s = closest_arc_length(q, k, length)
+    y, z = arc_yz(s, np.asarray(k, dtype=np.float64)[:, None])
+    offsets = q.copy()
+    offsets[..., 1] -= y
+    offsets[..., 2] -= z
+    return offsets, s
+
+
 def model_frames(frames, yaw, pitch, roll):
     """(n, 3, 3) lash frames: base frame times root rotation (columns: the local axes)."""
     return frames @ root_rotation(yaw, pitch, roll)
@@ -190,11 +211,7 @@ class _Objective:
         pts = self.points[rows]
         k = np.radians(curvature)
         q = np.matmul(pts - roots[:, None], m)  # local coordinates m^T (x - root)
-        s = closest_arc_length(q, k, length)
-        y, z = arc_yz(s, k[:, None])
-        local = q.copy()
-        local[..., 1] -= y
-        local[..., 2] -= z
+        local, s = arc_offsets(q, k, length)
         r1 = np.matmul(local, np.swapaxes(m, 1, 2))  # strand point - nearest model point, eye frame
         # the model tip must not run past the strand's tip: the model -> strand half of
         # the Chamfer distance, reduced to what it adds to the strand -> model half on a
@@ -279,10 +296,8 @@ def arc_noise(points, weight):
     points (n, k, 3), weight (n, k) -> (n,)"""
     kappa, length, t0, curl = three_point_arcs(points)
     m = np.stack([np.cross(curl, t0), curl, t0], axis=-1)  # local axes x, y, z as columns
-    q = np.matmul(points - points[:, :1], m)
-    s = closest_arc_length(q, kappa, length)
-    y, z = arc_yz(s, kappa[:, None])
-    d2 = q[..., 0] ** 2 + (q[..., 1] - y) ** 2 + (q[..., 2] - z) ** 2
+    off, _ = arc_offsets(np.matmul(points - points[:, :1], m), kappa, length)
+    d2 = off[..., 0] ** 2 + off[..., 1] ** 2 + off[..., 2] ** 2
     return np.sqrt((d2 * weight).sum(axis=1) / weight.sum(axis=1))
 
 
