@@ -91,7 +91,7 @@ def inside(root, relative, where):
 
 # -- command-line option types (argparse ``type=``): a bad value is one line naming the option
 
-MAX_SEED = 2 ** 63 - 1
+MAX_SEED = 2 ** 32 - 1  # a seed fills one 32-bit word of a named random stream (lashgen.seeds)
 
 
 def integer_option(lo, hi=None):

@@ -87,6 +87,8 @@ CASES = {
                                   r"f\.txt is a file, not a folder"),
     "sample seed -1": ({}, ["sample", "--seed", "-1", "--out", "{d}/s.json"], 2, r"--seed: -1 is outside"),
     "sample seed text": ({}, ["sample", "--seed", "x", "--out", "{d}/s.json"], 2, r"--seed: 'x' is not an integer"),
+    "sample seed 2**32": ({}, ["sample", "--seed", str(2 ** 32), "--out", "{d}/s.json"], 2,
+                          r"--seed: 4294967296 is outside the allowed range \[0, 4294967295\]"),
     "sample samples 1": ({}, ["sample", "--samples", "1", "--out", "{d}/s.json"], 2, r"--samples: 1 is outside"),
     # strands JSON
     "strands string coordinates": ({"s.json": json.dumps(_strands([["1", "2", "3"], [1, 2, 4]]))},
