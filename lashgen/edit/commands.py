@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from lashgen.errors import LashgenError
+from lashgen.validate import integer_option, seed_option
 
 OUT_SUFFIXES = (".json", ".ply", ".obj", ".usd", ".usda", ".usdc")
 
@@ -27,10 +28,6 @@ def cmd_edit(args):
     from lashgen.edit.session import EditSession
     from lashgen.model import load_params
 
-    if not 0 <= args.port <= 65535:
-        raise LashgenError(f"--port: {args.port} is not a port number (0..65535; 0 picks a free one)")
-    if args.seed < 0:
-        raise LashgenError(f"--seed: {args.seed} must be >= 0")
     params = load_params(args.params) if args.params else None
     session = EditSession(params, args.eye, seed=args.seed)
     preview = None
@@ -68,8 +65,6 @@ def cmd_export(args):
         raise LashgenError(f"--out: {out}: use one of {', '.join(OUT_SUFFIXES)}")
     if (args.params is None) == (args.strands is None):
         raise LashgenError("export: give exactly one of --params (sample lashes) or --strands (convert a file)")
-    if args.samples < 2:
-        raise LashgenError(f"--samples: {args.samples} must be >= 2")
     if args.strands:
         strands = read_strands(args.strands)
         eye = load_eye(args.eye) if args.eye else None
@@ -92,9 +87,10 @@ def register(sub, eye_help):
     sp = sub.add_parser("edit", help="edit the lash model in the browser (local web application)")
     sp.add_argument("--params", help="parameter file to start from (default: the built-in default person)")
     sp.add_argument("--eye", help=eye_help)
-    sp.add_argument("--seed", type=int, default=0, help="sampling seed to start from (default 0)")
+    sp.add_argument("--seed", type=seed_option, default=0, help="sampling seed to start from (default 0)")
     sp.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1, this machine only)")
-    sp.add_argument("--port", type=int, default=8765, help="port (default 8765; 0 picks a free one)")
+    sp.add_argument("--port", type=integer_option(0, 65535), default=8765,
+                    help="port (default 8765; 0 picks a free one)")
     sp.add_argument("--no-browser", action="store_true", help="do not open a browser window")
     sp.add_argument("--no-preview", action="store_true", help="no Mitsuba preview render (3D view only)")
     sp.add_argument("--preview-size", default="320x240", help="preview image WIDTHxHEIGHT (default 320x240)")
@@ -106,8 +102,9 @@ def register(sub, eye_help):
     sp.add_argument("--params", help="parameter file to sample lashes from ('default': the default person)")
     sp.add_argument("--strands", help="strands file to convert (.json, .ply, .obj, .usd*)")
     sp.add_argument("--eye", help=eye_help + " (with --strands: the eye to write beside them, none if not given)")
-    sp.add_argument("--seed", type=int, default=0, help="sampling seed (with --params)")
-    sp.add_argument("--samples", type=int, default=16, help="points per lash (with --params, >= 2, default 16)")
+    sp.add_argument("--seed", type=seed_option, default=0, help="sampling seed (with --params)")
+    sp.add_argument("--samples", type=integer_option(2), default=16,
+                    help="points per lash (with --params, >= 2, default 16)")
     sp.add_argument("--no-eye", action="store_true", help="lashes only, no eye-region meshes in the USD file")
     sp.add_argument("--out", required=True, help="output .usd/.usdc (binary), .usda (text), .json, .ply or .obj")
     sp.set_defaults(func=cmd_export)

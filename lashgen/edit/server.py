@@ -32,6 +32,7 @@ from urllib.parse import parse_qs, urlparse
 
 from lashgen.edit.session import EditError, EditSession
 from lashgen.errors import LashgenError
+from lashgen.validate import MAX_SEED
 from lashgen.fileio import pretty_json
 
 EXPORT_FORMATS = ("json", "ply", "obj", "usd", "usda")
@@ -252,7 +253,7 @@ class EditorHandler(BaseHTTPRequestHandler):
     def _resample(self):
         self._body()
         s = self.server.session
-        s.set_seed(s.seed + 1)
+        s.set_seed((s.seed + 1) % (MAX_SEED + 1))
 
     def _undo(self):
         self._body()

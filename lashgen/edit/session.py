@@ -19,6 +19,7 @@ from lashgen.eye import Morphology, build_eye_region, load_eye
 from lashgen.model import LIDS, PARAMS, LashSetParams, Strands, default_params, default_prior, sample_lashes
 from lashgen.model.params import DENSITY_LIMIT, LASH_PARAMS, LID_PARAMS, MEAN_LIMITS, STD_LIMITS, UNITS, validate
 from lashgen.model.profiles import N_CONTROL
+from lashgen.validate import MAX_SEED
 
 SAMPLES = 16  # points per lash in the page's geometry and in exported strands
 KINDS = ("mean", "std")
@@ -206,8 +207,8 @@ class EditSession:
         self._apply(self._with(eye=region, morphology=m2, eye_source="morphology"), gesture)
 
     def set_seed(self, seed):
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise EditError(f"seed: {seed!r} must be an integer >= 0", "seed")
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= MAX_SEED:
+            raise EditError(f"seed: {seed!r} must be an integer in [0, {MAX_SEED}]", "seed")
         if seed != self.seed:
             self._apply(self._with(seed=int(seed)))
 
