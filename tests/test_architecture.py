@@ -31,7 +31,8 @@ ALLOWED = {
 
 # never import a renderer (files relative to lashgen/, or whole packages)
 RENDERER_FREE = ["eye", "model", "estimate", "reconstruct", "capture/format.py", "camera.py", "image.py",
-                 "fileio.py", "validate.py", "errors.py", "seeds.py", "segment/infer.py"]
+                 "fileio.py", "validate.py", "errors.py", "seeds.py", "segment/infer.py", "edit/session.py",
+                 "edit/server.py", "edit/commands.py", "edit/browser.py"]
 RENDERERS = {"mitsuba", "drjit"}
 
 
