@@ -1,12 +1,15 @@
-"""Mitsuba scenes of an eye region with lashes.
+"""Mitsuba scenes of an eye region with lashes: the one scene builder of lashgen.
 
-``build_scene`` turns an EyeRegion, a LashSet, cameras, a light rig and a ``Look`` into a
-Mitsuba scene: eye meshes with skin, sclera, conjunctiva, iris and a refractive cornea,
-lashes as one ``bsplinecurve`` shape (radius per control point; per-segment colour through
-a bitmap indexed by the curve's global uv.y), rectangle area lights and an environment,
-and one thin-lens sensor per camera.
+``build_scene`` turns an EyeRegion, lashes, cameras, a light rig and a ``Look`` into a
+Mitsuba scene: eye meshes with skin, sclera, conjunctiva, iris and a refractive cornea (or
+a grey stand-in occluder read from an OBJ), lashes as one ``bsplinecurve`` shape with the
+id ``LASH_SHAPE_ID`` (radius per control point; per-segment colour through a bitmap
+indexed by the curve's global uv.y), rectangle area lights and an environment, and one
+thin-lens sensor per camera. The capture renders its photos with it and the appearance
+fit its forward model (``stand_in_eye``, ``LashCurves`` and ``sentinel_at``).
 """
 
+from contextlib import nullcontext
 from dataclasses import dataclass, field
 from functools import lru_cache
 import os
@@ -18,10 +21,36 @@ from lashgen.errors import LashgenError
 from lashgen.model.prior import melanin_sigma_a
 from lashgen.render import textures
 from lashgen.render.curves import control_points, curve_file_text
+from lashgen.seeds import stream
 
 LASH_MODELS = ("hair", "diffuse")
 LASH_SAMPLES = 16  # centre-line points per lash -> 15 curve segments
+LASH_SHAPE_ID = "lashes"  # id of the curve shape holding every lash (and its parameters' prefix)
 TEXTURE_BANK = 6  # procedural skin / sclera / iris textures per kind, reused across samples
+TEXTURE_BANK_SEED = 0  # the banks are the same in every run: a sample picks a variant, not a seed
+SKIN_TEXTURE_SIZE = 1024  # texels per side of the skin maps: ~0.05 mm per texel over the ~50 mm region
+# The point the rig's lights aim at when a rig gives none: the eye's middle in the rigs'
+# frame (scenes/rigs/*.json place the eye around x 0, y 1.5, z 11 mm)
+DEFAULT_LIGHT_TARGET = (0.0, 1.5, 11.0)
+# Sensor clip range (mm): the rigs' cameras stand 60-200 mm from the eye; 1 mm .. 10 m keeps
+# every scene point inside it without costing depth precision that a curve hit would notice
+NEAR_CLIP_MM, FAR_CLIP_MM = 1.0, 10000.0
+# Environment map resolution: a vertical gradient only, so 32 rows carry it smoothly and
+# 64 columns keep Mitsuba's 2:1 latitude-longitude layout
+ENV_ROWS, ENV_COLUMNS = 32, 64
+# Mitsuba's hair BSDF cuticle tilt (degrees): its own default, the 2-3 deg of human hair
+# scales in Marschner et al. 2003 (see shared/reference/mitsuba-notes.md)
+HAIR_SCALE_TILT_DEG = 2.0
+# The sentinel curve (see write_lash_curves): tiny (radius MIN_CURVE_RADIUS_MM, the curve
+# module's floor) with its control points 1 um apart
+SENTINEL_STEP_MM = 1e-3
+MIN_CURVE_RADIUS_MM = 1e-4
+# The grey stand-in eye of the appearance fit: a diffuse skin-like reflectance (the middle of
+# textures.skin_tone's light-to-medium range) that only occludes and bounces light onto the
+# lashes; the light a view sees of the real eye comes from its photo, not from this colour
+STAND_IN_EYE_ALBEDO = (0.3, 0.25, 0.22)
+# The stand-in's value was chosen by hand when the fit was written (between SKIN_TONES rows 2
+# and 3, linear RGB); the diffuse model's measurements in docs/fit-appearance.md used it
 
 
 @dataclass
@@ -48,42 +77,92 @@ class Look:
             raise LashgenError(f"iris_colour: {self.iris_colour!r} is not one of "
                                f"{', '.join(textures.IRIS_COLOURS)}")
 
+    @classmethod
+    def from_dict(cls, d, *, where="look", **overrides):
+        """A Look from its ``dataclasses.asdict`` form (as capture.json records it); fields
+        it lacks (files written before a field existed) keep their defaults; ``overrides``
+        replace fields (e.g. the fit's own lash_model)."""
+        import dataclasses
+
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(d) - names)
+        if unknown:
+            raise LashgenError(f"{where}: unknown field(s) {', '.join(unknown)} (known: {', '.join(sorted(names))})")
+        kw = {**d, **overrides}
+        if "skin_tone" in kw:
+            kw["skin_tone"] = tuple(float(x) for x in kw["skin_tone"])
+        return cls(**kw)
+
 
 @dataclass
 class SceneInfo:
-    """What the label pass needs to know about a built scene."""
+    """What the label pass and the appearance fit need to know about a built scene."""
 
     lash_shape: object = None  # the mitsuba curve shape holding all lashes (or None)
     lash_count: int = 0
     segments_per_lash: int = LASH_SAMPLES - 1
     eyelid: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int8))
     occluders: list = field(default_factory=list)
-    tmpdir: str = ""
+    tmpdir: str = ""  # the workdir given to build_scene ("" when it used a temporary one)
     sentinel: np.ndarray | None = None  # (k, 4) control points of the sentinel curve, if any
+    lash_texture_key: str = ""  # mi.traverse key of the lashes' colour texture data
+    lash_curve_key: str = f"{LASH_SHAPE_ID}.control_points"  # mi.traverse key of their control points
+
+    def curve_parameter(self, ctrl):
+        """Flat float32 control points [x, y, z, r] * N of the lash shape for lash control
+        points ctrl (n, k, 4) mm, the sentinel curve appended."""
+        ctrl = np.asarray(ctrl, dtype=np.float64)
+        if self.sentinel is not None:
+            ctrl = np.concatenate([ctrl, self.sentinel[None]])
+        return np.ravel(ctrl).astype(np.float32)
+
+    def texture_rows(self, rows):
+        """Colour rows (n * segments, C) of the lashes with the sentinel's rows appended (a
+        copy of the last one), as the lash texture holds them."""
+        rows = np.asarray(rows)
+        if self.sentinel is None:
+            return rows
+        return np.concatenate([rows, np.repeat(rows[-1:], len(self.sentinel) - 3, axis=0)])
+
+
+@dataclass
+class LashCurves:
+    """Lashes given directly as B-spline curves (what the appearance fit renders), instead
+    of a LashSet: control_points (n, k, 4) mm (x, y, z, radius), k - 3 segments per lash;
+    rows (n * (k - 3), 3) per-segment colour, albedo (diffuse) or absorption sigma_a (hair,
+    1/mm) as ``Look.lash_model`` says."""
+
+    control_points: np.ndarray
+    rows: np.ndarray
+    eyelid: np.ndarray | None = None
+
+    def __len__(self):
+        return len(self.control_points)
 
 
 # -- procedural texture banks (deterministic, cached per process) -------------------------
 
 @lru_cache(maxsize=TEXTURE_BANK)
 def _skin_bank(variant):
-    rng = np.random.default_rng([7001, variant])
-    mod, rough, height = textures.skin_textures(rng, np.ones(3, np.float32), size=1024)
+    rng = stream(TEXTURE_BANK_SEED, "render.skin_texture", variant)
+    mod, rough, height = textures.skin_textures(rng, np.ones(3, np.float32), size=SKIN_TEXTURE_SIZE)
     return mod, rough, height
 
 
 @lru_cache(maxsize=TEXTURE_BANK)
 def _sclera_bank(variant):
-    return textures.sclera_texture(np.random.default_rng([7002, variant]), redness=0.3)
+    return textures.sclera_texture(stream(TEXTURE_BANK_SEED, "render.sclera_texture", variant),
+                                   redness=SCLERA_BANK_REDNESS)
 
 
 @lru_cache(maxsize=4 * TEXTURE_BANK)
 def _iris_bank(colour, variant):
-    return textures.iris_texture(np.random.default_rng([7003, variant]), colour)
+    return textures.iris_texture(stream(TEXTURE_BANK_SEED, "render.iris_texture", variant), colour)
 
 
 @lru_cache(maxsize=TEXTURE_BANK)
 def _conjunctiva_bank(variant):
-    return textures.conjunctiva_texture(np.random.default_rng([7004, variant]))
+    return textures.conjunctiva_texture(stream(TEXTURE_BANK_SEED, "render.conjunctiva_texture", variant))
 
 
 def bitmap_texture(mi, array, *, raw=False, nearest=False, wrap="repeat"):
@@ -96,18 +175,35 @@ def bitmap_texture(mi, array, *, raw=False, nearest=False, wrap="repeat"):
     return d
 
 
+# Eye-region materials. The procedural textures carry the spatial detail; these scalars set
+# the look and were set by hand for plausible renders (no measured source) unless a source is
+# named. They do not enter the appearance fit, which sees the eye only through the photos.
+SKIN_SPECULAR, SKIN_SHEEN = 0.35, 0.2  # principled: skin's oily sheen, weak
+SKIN_BUMP_SCALE = 0.015  # bump-map height scale (the height map is in [0, 1])
+SKIN_MIN_ROUGHNESS = 0.05  # floor on the roughness map after Look.skin_roughness scales it
+SCLERA_BANK_REDNESS = 0.3  # the redness the sclera bank is drawn with (Look's default)
+SCLERA_RETINT = 0.15  # green/blue scale per unit of Look.sclera_redness away from the bank's
+# Cornea: refractive index 1.376, Gullstrand's schematic eye; GGX alpha 0.02, a slightly rough
+# dielectric, so that light sources reflected in it (catchlights) come from light sampling,
+# not from rare specular bounces, and render without speckle (blurs the iris well under a px)
+CORNEA_IOR, CORNEA_ALPHA = 1.376, 0.02
+PUPIL_ALBEDO = 0.004  # nearly black: the retina returns almost nothing at these angles
+
+
 def material_dicts(mi, look):
     """Mitsuba BSDF dicts for each eye-region material name."""
     v = int(look.texture_variant) % TEXTURE_BANK
     mod, rough, height = _skin_bank(v)
     tone = np.asarray(look.skin_tone, dtype=np.float32)
     skin = {"type": "principled", "base_color": bitmap_texture(mi, np.clip(mod * tone, 0, 1)),
-            "roughness": bitmap_texture(mi, np.clip(rough * look.skin_roughness, 0.05, 1.0), raw=True),
-            "specular": 0.35, "sheen": 0.2}
-    skin = {"type": "bumpmap", "arbitrary": bitmap_texture(mi, height, raw=True), "scale": 0.015, "bsdf": skin}
+            "roughness": bitmap_texture(mi, np.clip(rough * look.skin_roughness, SKIN_MIN_ROUGHNESS, 1.0),
+                                        raw=True),
+            "specular": SKIN_SPECULAR, "sheen": SKIN_SHEEN}
+    skin = {"type": "bumpmap", "arbitrary": bitmap_texture(mi, height, raw=True), "scale": SKIN_BUMP_SCALE,
+            "bsdf": skin}
     sclera = _sclera_bank(v).copy()
-    if look.sclera_redness != 0.3:  # re-tint the veins: pull red towards white or deeper red
-        sclera[..., 1:] *= (1.0 - 0.15 * (look.sclera_redness - 0.3))
+    if look.sclera_redness != SCLERA_BANK_REDNESS:  # re-tint the veins: pull red towards white or deeper red
+        sclera[..., 1:] *= (1.0 - SCLERA_RETINT * (look.sclera_redness - SCLERA_BANK_REDNESS))
     return {
         "skin": skin,
         "sclera": {"type": "principled", "base_color": bitmap_texture(mi, np.clip(sclera, 0, 1)), "roughness": 0.25,
@@ -116,11 +212,8 @@ def material_dicts(mi, look):
                         "clearcoat": 1.0, "clearcoat_gloss": 0.9},
         "iris": {"type": "principled", "base_color": bitmap_texture(mi, _iris_bank(look.iris_colour, v)),
                  "roughness": 0.6, "specular": 0.3},
-        "pupil": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.004, 0.004, 0.004]}},
-        # a slightly rough dielectric: light sources reflected in the cornea (catchlights)
-        # then come from light sampling, not from rare specular bounces, so they render
-        # without speckle; alpha 0.02 blurs the iris by well under a pixel
-        "cornea": {"type": "roughdielectric", "distribution": "ggx", "alpha": 0.02, "int_ior": 1.376,
+        "pupil": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [PUPIL_ALBEDO] * 3}},
+        "cornea": {"type": "roughdielectric", "distribution": "ggx", "alpha": CORNEA_ALPHA, "int_ior": CORNEA_IOR,
                    "ext_ior": 1.0},
         # tear meniscus: a wet, glossy film over pink tissue
         "tear": {"type": "principled", "base_color": {"type": "rgb", "value": [0.55, 0.30, 0.27]},
@@ -162,24 +255,51 @@ def lash_bsdf(mi, look, rows):
     tex = bitmap_texture(mi, np.repeat(rows[:, None, :], 2, axis=1), raw=True, nearest=True, wrap="clamp")
     if look.lash_model == "hair":
         return {"type": "hair", "sigma_a": tex, "longitudinal_roughness": look.lash_longitudinal_roughness,
-                "azimuthal_roughness": look.lash_azimuthal_roughness, "scale_tilt": 2.0}
+                "azimuthal_roughness": look.lash_azimuthal_roughness, "scale_tilt": HAIR_SCALE_TILT_DEG}
     return {"type": "diffuse", "reflectance": tex}
 
 
-def write_lash_curves(lashes, path, *, samples=LASH_SAMPLES, sentinel=None):
-    """Write all lashes as one curve file; append a tiny sentinel curve at ``sentinel``
-    (a point no ray can reach) so that no lash ends the shape (see mitsuba-notes.md: hits
-    at the very end of a shape's last segment read out of bounds). Returns the number of
-    real segments."""
+def lash_texture_key(look):
+    """mi.traverse key of the lash colour texture's data (sigma_a or reflectance)."""
+    return f"{LASH_SHAPE_ID}.bsdf.{'sigma_a' if look.lash_model == 'hair' else 'reflectance'}.data"
+
+
+def sentinel_curve(centre, points):
+    """(points, 4) control points of a tiny curve at ``centre`` (mm), a point no ray reaches
+    (see write_lash_curves)."""
+    c = np.asarray(centre, dtype=np.float64).reshape(3)
+    xyz = c + np.arange(points)[:, None] * np.array([0.0, 0.0, SENTINEL_STEP_MM])
+    return np.concatenate([xyz, np.full((points, 1), MIN_CURVE_RADIUS_MM)], axis=1)
+
+
+def lash_curves(lashes, look, samples=LASH_SAMPLES):
+    """LashCurves of a LashSet: control points through ``samples`` centre-line points and
+    the per-segment colours of ``look.lash_model``."""
     pts, _ = lashes.curves(samples)
-    ctrl = control_points(pts, lashes.radii(samples))
+    return LashCurves(control_points(pts, lashes.radii(samples)), lash_segment_colours(lashes, look, samples),
+                      np.asarray(lashes.eyelid).copy())
+
+
+def write_lash_curves(curves, path, *, sentinel=None):
+    """Write all lashes (LashCurves) as one curve file, a sentinel curve appended
+    (``sentinel_curve``; none if None) so that no lash ends the shape (see mitsuba-notes.md:
+    hits at the very end of a shape's last segment read out of bounds). Returns the number
+    of real segments."""
+    ctrl = np.asarray(curves.control_points, dtype=np.float64)
     if sentinel is not None:
-        c = np.asarray(sentinel, dtype=np.float64)
-        dummy = np.stack([c + [0, 0, 0.001 * i] for i in range(samples + 2)])
-        ctrl = np.concatenate([ctrl, np.concatenate([dummy, np.full((samples + 2, 1), 1e-4)], axis=1)[None]])
+        ctrl = np.concatenate([ctrl, np.asarray(sentinel, dtype=np.float64)[None]])
     with open(path, "w") as f:
         f.write(curve_file_text(ctrl))
-    return len(lashes) * (samples - 1)
+    return len(curves) * (curves.control_points.shape[1] - 3)
+
+
+# Colour temperature -> RGB: CIE daylight (D series) is defined from 4000 to 25000 K; below
+# 4000 K Kang et al. 2002's Planckian-locus fit (valid 1667-25000 K) is used, clamped at
+# 1500 K (candle light, the warmest light a rig would hold). Luminance weights: Rec. 709 /
+# sRGB's Y row, so every light colour has luminance 1 and radiance alone sets its power.
+CCT_RANGE_K = (1500, 25000)
+CIE_D_MIN_K = 4000
+REC709_LUMINANCE = (0.2126, 0.7152, 0.0722)
 
 
 def _colour(temperature):
@@ -191,12 +311,12 @@ def _colour(temperature):
 def _colour_cached(t):
     import colour
 
-    t = min(max(t, 1500), 25000)
-    xy = colour.temperature.CCT_to_xy_CIE_D(t) if t >= 4000 else colour.temperature.CCT_to_xy_Kang2002(t)
+    t = min(max(t, CCT_RANGE_K[0]), CCT_RANGE_K[1])
+    xy = colour.temperature.CCT_to_xy_CIE_D(t) if t >= CIE_D_MIN_K else colour.temperature.CCT_to_xy_Kang2002(t)
     xyz = colour.xy_to_XYZ(xy)
     rgb = colour.XYZ_to_RGB(xyz, colour.RGB_COLOURSPACES["sRGB"], apply_cctf_encoding=False)
     rgb = np.clip(rgb, 0, None)
-    return tuple(float(x) for x in rgb / (0.2126 * rgb[0] + 0.7152 * rgb[1] + 0.0722 * rgb[2]))
+    return tuple(float(x) for x in rgb / float(np.dot(REC709_LUMINANCE, rgb)))
 
 
 def light_dicts(mi, rig_lights, target, *, scale=1.0):
@@ -218,7 +338,7 @@ def light_dicts(mi, rig_lights, target, *, scale=1.0):
                                         "type": "rgb", "value": (np.asarray(rgb) * float(light["radiance"]) * scale).tolist()}},
                                     "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0, 0, 0]}}}
         else:  # environment: vertical gradient from bottom to top radiance
-            hgt, wid = 32, 64
+            hgt, wid = ENV_ROWS, ENV_COLUMNS
             t = np.linspace(1, 0, hgt)[:, None, None]  # row 0 = up
             rad = (float(light["bottom"]) + (float(light["top"]) - float(light["bottom"])) * t) * np.asarray(rgb) * scale
             env = np.broadcast_to(rad, (hgt, wid, 3)).astype(np.float32)
@@ -230,7 +350,7 @@ def light_dicts(mi, rig_lights, target, *, scale=1.0):
 def sensor_dict(mi, camera, *, spp, sampler="independent", seed=0):
     d = {"type": "thinlens" if camera.aperture_radius > 0 else "perspective", "fov": float(camera.fov),
          "fov_axis": "x", "to_world": mi.ScalarTransform4f(camera.to_world.tolist()),
-         "near_clip": 1.0, "far_clip": 10000.0,
+         "near_clip": NEAR_CLIP_MM, "far_clip": FAR_CLIP_MM,
          "film": {"type": "hdrfilm", "width": int(camera.width), "height": int(camera.height),
                   "rfilter": {"type": "box"}, "pixel_format": "rgb"},
          "sampler": {"type": sampler, "sample_count": int(spp), "seed": int(seed)}}
@@ -241,42 +361,72 @@ def sensor_dict(mi, camera, *, spp, sampler="independent", seed=0):
 
 
 def build_scene(mi, eye, lashes, cameras, lights, look, *, spp=64, max_depth=8, light_scale=1.0,
-                include_eye=True, include_lashes=True, hide_emitters=False, target=None, workdir=None):
+                include_eye=True, include_lashes=True, hide_emitters=False, target=None, workdir=None,
+                stand_in_eye=None, sentinel_at=None):
     """Build the Mitsuba scene. Returns (scene, SceneInfo).
 
-    lashes may be None or empty; cameras a list of Camera (one sensor each); lights a list
-    of rig light dicts.
+    eye : EyeRegion, rendered with its textured materials (may be None with stand_in_eye or
+        include_eye=False)
+    lashes : LashSet, LashCurves (curves and colour rows given directly, as the appearance
+        fit does) or None / empty
+    cameras : list of Camera, one sensor each, ``spp`` samples per pixel
+    lights : list of rig light dicts; ``target`` the point they aim at (DEFAULT_LIGHT_TARGET)
+    look : Look; its lash_model picks the lash BSDF (hair: rows are sigma_a; diffuse: albedo)
+    stand_in_eye : path of an OBJ drawn as a grey diffuse occluder (STAND_IN_EYE_ALBEDO)
+        instead of the eye's textured meshes
+    sentinel_at : (3,) mm, where the sentinel curve sits (a point no ray reaches); default
+        the eyeball's centre, inside the opaque globe
+    workdir : folder for the curve file (kept); default a temporary folder removed once the
+        scene is loaded
     """
-    workdir = workdir or tempfile.mkdtemp(prefix="lashgen-")
-    os.makedirs(workdir, exist_ok=True)
-    target = np.asarray(target if target is not None else [0, 1.5, 11.0])
-    scene = {"type": "scene", "integrator": {"type": "path", "max_depth": int(max_depth),
-                                             "hide_emitters": bool(hide_emitters)}}
-    for i, cam in enumerate(cameras):
-        scene[f"sensor_{i:02d}"] = sensor_dict(mi, cam, spp=spp)
-    scene.update(light_dicts(mi, lights, target, scale=light_scale))
-    info = SceneInfo(tmpdir=workdir)
-    if include_eye:
-        mats = material_dicts(mi, look)
-        for name, mesh in eye.meshes.items():
-            bsdf = mats.get(mesh.material)
-            if bsdf is None:
-                raise LashgenError(f"eye mesh {name!r}: unknown material {mesh.material!r}")
-            scene[f"eye_{name}"] = mesh_shape(mi, mesh, bsdf)
-    if include_lashes and lashes is not None and len(lashes):
-        path = os.path.join(workdir, "lashes.txt")
-        write_lash_curves(lashes, path, sentinel=eye.eyeball_center)
-        rows = lash_segment_colours(lashes, look)
-        rows = np.concatenate([rows, np.repeat(rows[-1:], LASH_SAMPLES - 1, axis=0)])  # sentinel rows
-        scene["lashes"] = {"type": "bsplinecurve", "filename": path, "bsdf": lash_bsdf(mi, look, rows)}
-        info.lash_count = len(lashes)
-        info.eyelid = np.asarray(lashes.eyelid).copy()
-    sc = mi.load_dict(scene)
-    for shape in sc.shapes():
-        if not shape.is_mesh() and shape.id() == "lashes":
-            info.lash_shape = shape
-    if info.lash_count and info.lash_shape is None:
-        for shape in sc.shapes():
-            if not shape.is_mesh() and "curve" in type(shape).__name__.lower():
-                info.lash_shape = shape
+    target = np.asarray(target if target is not None else DEFAULT_LIGHT_TARGET, dtype=np.float64)
+    has_lashes = include_lashes and lashes is not None and len(lashes)
+    if has_lashes and sentinel_at is None:
+        if eye is None:
+            raise LashgenError("build_scene: lashes without an eye region need sentinel_at")
+        sentinel_at = eye.eyeball_center
+    if workdir is not None:
+        os.makedirs(workdir, exist_ok=True)
+    with (nullcontext(workdir) if workdir is not None else tempfile.TemporaryDirectory(prefix="lashgen-")) as work:
+        scene = {"type": "scene", "integrator": {"type": "path", "max_depth": int(max_depth),
+                                                 "hide_emitters": bool(hide_emitters)}}
+        for i, cam in enumerate(cameras):
+            scene[f"sensor_{i:02d}"] = sensor_dict(mi, cam, spp=spp)
+        scene.update(light_dicts(mi, lights, target, scale=light_scale))
+        info = SceneInfo(tmpdir=workdir or "")
+        if stand_in_eye is not None:
+            scene["eye"] = {"type": "obj", "filename": str(stand_in_eye),
+                            "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb",
+                                                                        "value": list(STAND_IN_EYE_ALBEDO)}}}
+        elif include_eye:
+            mats = material_dicts(mi, look)
+            for name, mesh in eye.meshes.items():
+                bsdf = mats.get(mesh.material)
+                if bsdf is None:
+                    raise LashgenError(f"eye mesh {name!r}: unknown material {mesh.material!r}")
+                scene[f"eye_{name}"] = mesh_shape(mi, mesh, bsdf)
+        if has_lashes:
+            curves = lashes if isinstance(lashes, LashCurves) else lash_curves(lashes, look)
+            k = curves.control_points.shape[1]
+            info.sentinel = sentinel_curve(sentinel_at, k)
+            info.lash_count = len(curves)
+            info.segments_per_lash = k - 3
+            info.lash_texture_key = lash_texture_key(look)
+            if curves.eyelid is not None:
+                info.eyelid = np.asarray(curves.eyelid).copy()
+            path = os.path.join(work, "lashes.txt")
+            write_lash_curves(curves, path, sentinel=info.sentinel)
+            scene[LASH_SHAPE_ID] = {"type": "bsplinecurve", "filename": path,
+                                    "bsdf": lash_bsdf(mi, look, info.texture_rows(curves.rows))}
+        sc = mi.load_dict(scene)  # reads the curve file: the temporary folder may go after this
+    if has_lashes:
+        info.lash_shape = find_shape(sc, LASH_SHAPE_ID)
     return sc, info
+
+
+def find_shape(scene, shape_id):
+    """The shape of a loaded scene with this id; LashgenError if there is none."""
+    for shape in scene.shapes():
+        if shape.id() == shape_id:
+            return shape
+    raise LashgenError(f"scene: no shape with id {shape_id!r} (ids: {', '.join(s.id() for s in scene.shapes())})")
