@@ -168,13 +168,13 @@ def cmd_capture(args):
 def cmd_fit_appearance(args):
     from lashgen.appearance.fit import AppearanceSettings, fit_appearance, parse_pheomelanin_ratio, write_result
 
-    settings = AppearanceSettings(model=args.model, iterations=args.iterations, spp=args.spp, views=args.views,
-                                  views_per_iteration=args.views_per_iteration,
+    given = {"iterations": args.iterations, "spp": args.spp, "edge_samples": args.edge_samples,
+             "pixel_fraction": args.pixel_fraction, "shadow_updates": args.shadow_updates}
+    settings = AppearanceSettings(model=args.model, views=args.views, views_per_iteration=args.views_per_iteration,
                                   resolution=_resolution(args.resolution) if args.resolution else None,
-                                  edge_samples=args.edge_samples, background=args.background, seed=args.seed,
-                                  pixel_fraction=args.pixel_fraction, shadows=not args.no_shadows,
-                                  shadow_updates=args.shadow_updates,
-                                  pheomelanin_ratio=parse_pheomelanin_ratio(args.pheomelanin_ratio))
+                                  background=args.background, seed=args.seed, shadows=not args.no_shadows,
+                                  pheomelanin_ratio=parse_pheomelanin_ratio(args.pheomelanin_ratio),
+                                  **{k: v for k, v in given.items() if v is not None})
     strands = args.strands or str(Path(args.capture) / "strands.json")
     result = fit_appearance(args.capture, strands_path=strands, settings=settings, quiet=args.quiet)
     report = write_result(result, strands, args.out, report_path=args.report)
@@ -255,7 +255,8 @@ def build_parser():
     sp.add_argument("--out", required=True)
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--resolution", help="WIDTHxHEIGHT (default 2048x1536: in-focus lashes ~4 px wide)")
-    sp.add_argument("--spp", type=int, default=64)
+    sp.add_argument("--spp", type=int, default=16,
+                    help="samples per pixel (default 16: a 12-view 2048x1536 capture in ~14-16 min on 2 cores)")
     sp.add_argument("--lash-model", choices=["hair", "diffuse"], default="hair")
     sp.add_argument("--rig", default="capture12")
     sp.add_argument("--eye", help=eye_help + " (default: a random morphology from the seed)")
@@ -278,18 +279,19 @@ def build_parser():
                     help="diffuse: albedo per view, darkest views kept; hair: melanin of Mitsuba's hair BSDF")
     sp.add_argument("--views", nargs="*", help="view names to use (default: all)")
     sp.add_argument("--views-per-iteration", type=int, default=0, help="views sampled per iteration (0: all)")
-    sp.add_argument("--iterations", type=int, default=50)
-    sp.add_argument("--spp", type=int, default=16)
+    # defaults: AppearanceSettings', the settings docs/fit-appearance.md measured (accuracy and time)
+    sp.add_argument("--iterations", type=int, help="Adam iterations (default 30; more: better melanin, slower)")
+    sp.add_argument("--spp", type=int, help="samples per pixel per iteration (default 8)")
     sp.add_argument("--resolution", help="WIDTHxHEIGHT to fit at (default: the photos' own)")
-    sp.add_argument("--edge-samples", type=int, default=300, help="radius-gradient samples per lash segment")
-    sp.add_argument("--pixel-fraction", type=float, default=1.0,
-                    help="share of each view's lash pixels rendered per iteration (default 1)")
+    sp.add_argument("--edge-samples", type=int, help="radius-gradient samples per lash segment (default 150)")
+    sp.add_argument("--pixel-fraction", type=float,
+                    help="share of each view's lash pixels rendered per iteration (default 0.1; 1: all, slower)")
     sp.add_argument("--background", choices=["inpaint", "true"], default="inpaint",
                     help="inpaint the lashes out (default) or use truth/background_<view>.exr")
     sp.add_argument("--no-shadows", action="store_true",
                     help="do not darken inpainted backgrounds by the lashes' shadows (rendered on the eye mesh)")
-    sp.add_argument("--shadow-updates", type=int, default=3,
-                    help="times the lash shadows are re-rendered from the current radii (default 3)")
+    sp.add_argument("--shadow-updates", type=int,
+                    help="times the lash shadows are re-rendered from the current radii (default 2)")
     sp.add_argument("--pheomelanin-ratio", default="0.1",
                     help="hair model: pheomelanin held at this multiple of eumelanin (default 0.1), or 'free'")
     sp.add_argument("--seed", type=int, default=0)

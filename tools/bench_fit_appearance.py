@@ -1,7 +1,7 @@
 """Benchmark and accuracy of ``lashgen fit-appearance`` on synthetic captures with truth.
 
     python tools/bench_fit_appearance.py --capture DIR [--model diffuse] [--views cam05 cam06]
-        [--iterations 50] [--spp 16] [--background inpaint|true] [--resolution WxH]
+        [--iterations 30] [--spp 8] [--background inpaint|true] [--resolution WxH]
     python tools/bench_fit_appearance.py --make DIR --resolution 640x480 --model diffuse --seed 1
         [--backgrounds]  (renders the capture first, then fits it)
 
@@ -46,27 +46,30 @@ def score(result, truth):
 
 
 def main():
+    from lashgen.appearance.fit import AppearanceSettings
+
+    d = AppearanceSettings()  # defaults: the fit's own (what `lashgen fit-appearance` runs)
     ap = argparse.ArgumentParser()
     ap.add_argument("--capture")
     ap.add_argument("--make")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--model", default="diffuse")
     ap.add_argument("--views", nargs="*")
-    ap.add_argument("--iterations", type=int, default=50)
-    ap.add_argument("--spp", type=int, default=16)
+    ap.add_argument("--iterations", type=int, default=d.iterations)
+    ap.add_argument("--spp", type=int, default=d.spp)
     ap.add_argument("--capture-spp", type=int, default=64)
     ap.add_argument("--views-per-iteration", type=int, default=0)
-    ap.add_argument("--edge-samples", type=int, default=300)
-    ap.add_argument("--pixel-fraction", type=float, default=1.0)
+    ap.add_argument("--edge-samples", type=int, default=d.edge_samples)
+    ap.add_argument("--pixel-fraction", type=float, default=d.pixel_fraction)
     ap.add_argument("--background", default="inpaint")
     ap.add_argument("--resolution")
     ap.add_argument("--json", help="append the result to this JSON list file")
     ap.add_argument("--dump", help="save fitted and true profiles to this .npz")
     ap.add_argument("--no-shadows", action="store_true", help="inpainted backgrounds without lash shadows")
-    ap.add_argument("--shadow-updates", type=int, default=3)
+    ap.add_argument("--shadow-updates", type=int, default=d.shadow_updates)
     ap.add_argument("--at-truth", action="store_true",
                     help="also score the true radii and colours with the same backgrounds (the best residual)")
-    ap.add_argument("--shadow-spp", type=int, default=8)
+    ap.add_argument("--shadow-spp", type=int, default=d.shadow_spp)
     ap.add_argument("--backgrounds", action="store_true", help="with --make: also render true backgrounds")
     ap.add_argument("--pheomelanin-ratio", default="0.1", help="hair model: fixed pheomelanin / eumelanin, or free")
     ap.add_argument("--indirect", choices=["auto", "photo", "grey"], default="auto",

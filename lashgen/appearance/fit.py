@@ -28,22 +28,44 @@ from lashgen.errors import LashgenError
 from lashgen.model.lashset import LID_CODE
 from lashgen.model.params import LIDS
 from lashgen.model.profiles import N_CONTROL
+from lashgen.seeds import render_seed, stream
 
 MODELS = ("diffuse", "hair")
 POINTS = 16  # centre-line points per lash in the fit (15 curve segments)
 EVAL_PIXELS = 200_000  # pixels per view for the final residual and noise floor
 SHADOW_STRIDE = 2  # lash shadows are soft: their ratio is rendered on every 2nd pixel
+SHADOW_RIM_PX = 15  # the shadow ratio is rendered over the inpainting hole dilated by 7 px: the rim it reads
+# The inpainting hole: every lash drawn with a radius of 0.05 mm (above nearly all lashes: the
+# prior's base radius is 0.034 mm, from Na 2006) plus its defocus blur plus 1.5 px of anti-aliasing
+INPAINT_RADIUS_MM, INPAINT_EXTRA_PX = 0.05, 1.5
+TYPICAL_RADIUS_MM = 0.03  # the report's per-view lash width in px: a lash of the prior's ~0.03 mm radius
+# Colour bounds of the optimiser: albedo / melanin never below 1e-3 (a black lash's albedo is
+# ~0.002, so the bound never binds on a real one); albedo below 0.95 (a physical reflectance);
+# melanin below 20 (8x the prior's default eumelanin 2.5: absorption saturates long before)
+MIN_COLOUR, MAX_ALBEDO, MAX_MELANIN = 1e-3, 0.95, 20.0
+RADIUS_BETA1 = 0.9  # Adam's momentum on log radius: Kingma & Ba's default
+# The light of a capture that records none: a white uniform environment of radiance 1
+UNIFORM_ENVIRONMENT = {"name": "env", "type": "environment", "top": 1.0, "bottom": 1.0, "colour_temperature": 6500}
+# The fit's sentinel curve (see render.scene.write_lash_curves) sits 10 m behind the lashes, on
+# the side away from the cameras, where no ray of the fit goes (the rigs span < 0.5 m)
+SENTINEL_DISTANCE_MM = 1e4
 
 
 @dataclass
 class AppearanceSettings:
     """Options of the fit. lr and colour_lr are Adam's steps on log radius and log colour
     (0.1 = 10 % per step at first), decayed geometrically by lr_decay by the last iteration; pixel_fraction
-    renders a random share of each view's lash pixels per iteration (unbiased, cheaper)."""
+    renders a random share of each view's lash pixels per iteration (unbiased, cheaper).
+
+    The defaults are the settings whose accuracy and time docs/fit-appearance.md reports for
+    a native 12-view capture (30 iterations, 8 spp, 10 % of the lash pixels per iteration,
+    150 edge samples, 2 shadow updates at 4 spp: diffuse 10 min, hair 16.6 min on 2 cores).
+    What trades accuracy for time: iterations (hair melanin 14.7 % at 30, 12.1 % at 40),
+    spp and pixel_fraction (noisier gradients), edge_samples (noisier radius gradients)."""
 
     model: str = "diffuse"
-    iterations: int = 50
-    spp: int = 16
+    iterations: int = 30
+    spp: int = 8
     lr: float = 0.1
     # colours move further than radii: from the paper's 0.1 to a black lash's ~0.002 is 4 log
     # units, so a step of 0.1 decaying 10x (1.5 log units in 40 iterations) cannot get there
@@ -54,11 +76,11 @@ class AppearanceSettings:
     melanin_levels: bool = True
     deviation_lr: float = 0.1
     lr_decay: float = 0.1
-    pixel_fraction: float = 1.0
+    pixel_fraction: float = 0.1
     views: list | None = None
     views_per_iteration: int = 0  # 0: every view every iteration
     resolution: tuple | None = None
-    edge_samples: int = 300  # edge samples per lash segment per view and iteration
+    edge_samples: int = 150  # edge samples per lash segment per view and iteration
     background: str = "inpaint"  # or "true" (synthetic captures: truth/background_<view>.exr)
     init_radius: float = 0.02
     init_albedo: float = 0.1
@@ -71,8 +93,8 @@ class AppearanceSettings:
     max_depth: int = 4
     seed: int = 0
     shadows: bool = True  # darken inpainted backgrounds by the lashes' shadows (needs the eye mesh)
-    shadow_spp: int = 8
-    shadow_updates: int = 3  # times the shadows are recomputed from the current radii
+    shadow_spp: int = 4
+    shadow_updates: int = 2  # times the shadows are recomputed from the current radii
     # light from the eye onto the lashes read off each view's background where the view sees
     # the point (render_fit.SparseView._photo_radiance), or path traced off a grey eye.
     # None: on for the hair model, whose transmission lobes carry the light behind a lash;
@@ -191,239 +213,403 @@ def _progress(it, total, loss, t_iter, quiet):
           f"ETA {time.strftime('%H:%M:%S', time.gmtime(eta))}", end="", file=sys.stderr, flush=True)
 
 
-def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False, initial=None):
-    """Fit per-lash radius and colour profiles to a capture. Returns AppearanceResult.
+class FitScene:
+    """The fit's Mitsuba scene (``render.scene.build_scene`` with the fit's options) and the
+    parameters a fit moves: one thin-lens sensor per view at the fit's spp, the lashes as
+    curves with a colour texture (one row per segment, set from the fit's profiles), the
+    eye region as a grey stand-in occluder read from the capture's eye mesh (no textures:
+    the fit sees the real eye only through the photos), the capture's lights (a uniform
+    environment when it records none) and the hair BSDF of the capture's recorded ``look``.
 
-    initial: optional (radius (n, 6), colour) starting state instead of the paper's
-    constants, colour (n, 6, 3) albedo or (n, 6, 2) melanin; with 0 iterations the report
-    then scores that state (e.g. the truth of a synthetic capture: the best residual a fit
-    can reach with these backgrounds)."""
-    from lashgen.appearance.inpaint import inpaint, lash_mask
-    from lashgen.appearance.render_fit import (FitLashes, SparseView, melanin_rows_to_sigma, sigma_grad_to_melanin,
-                                        texture_tensor)
-    from lashgen.capture import Capture, strands_in_views
-    from lashgen.model import read_strands
-    from lashgen.render.backend import mitsuba
-    from lashgen.image import read_exr
+    model : "diffuse" (colour (V, n, 6, 3) albedo per view) or "hair" (colour (n, 6, 2)
+    melanin shared by all views)
+    """
 
-    s = settings or AppearanceSettings()
-    cap = Capture.read(capture_dir)
-    cap_dir = cap.root
-    views = cap.load_views(s.views)
-    if s.resolution:
-        views = [v.resized(*s.resolution) for v in views]
-    strands_path = Path(strands_path) if strands_path else cap.path(cap.strands or "strands.json")
-    strands = read_strands(strands_path)
-    points = strand_points(strands, strands_path)
-    seen = strands_in_views(points, views)
-    if not seen.any():
-        raise LashgenError(f"{strands_path}: no lash is inside any view (wrong strands file, units or cameras?)")
-    lashes = FitLashes(points)
-    n = lashes.n
-    mi = mitsuba()
-    import drjit as dr
+    def __init__(self, mi, cap, views, lashes, radius, colour, *, model, spp, max_depth):
+        from lashgen.render.scene import LashCurves, Look, build_scene
 
-    t0 = time.time()
-    radius = np.full((n, N_CONTROL), float(s.init_radius))
-    if s.model == "diffuse":
-        colour = np.full((len(views), n, N_CONTROL, 3), float(s.init_albedo))
-    else:
-        colour = np.broadcast_to(np.asarray(s.init_melanin, float), (n, N_CONTROL, 2)).copy()
-        if s.pheomelanin_ratio is not None:
-            colour[..., 1] = s.pheomelanin_ratio * colour[..., 0]
-    if initial is not None:
-        radius = np.array(initial[0], float).reshape(n, N_CONTROL)
-        c0 = np.asarray(initial[1], float)
-        colour = np.broadcast_to(c0, colour.shape).copy()
-    scene, info, tex_key = _build_fit_scene(mi, cap_dir, cap, views, lashes, radius, colour, s)
-    params = mi.traverse(scene)
-    exposure = cap.exposure_scale
-    import cv2
+        self.mi, self.lashes, self.model = mi, lashes, model
+        # the capture's look (captures written before it was recorded: Look's defaults), with
+        # the fit's own lash model, which may differ from the one the capture was rendered with
+        self.look = Look.from_dict(cap.look or {}, where=f"{cap.file}: look", lash_model=model)
+        lights = cap.lights or [UNIFORM_ENVIRONMENT]
+        eye_mesh = cap.path(cap.eye_mesh) if cap.eye_mesh and cap.path(cap.eye_mesh).exists() else None
+        # the sentinel curve 10 m behind the lashes, away from the cameras: no ray of the fit goes there
+        roots = lashes.points[:, 0].mean(axis=0)
+        towards_cameras = np.mean([v.camera.origin for v in views], axis=0) - roots
+        sentinel_at = roots - SENTINEL_DISTANCE_MM * towards_cameras / np.linalg.norm(towards_cameras)
+        self.scene, self.info = build_scene(
+            mi, None, LashCurves(lashes.control_points(radius), self._rows(colour, 0)), [v.camera for v in views],
+            lights, self.look, spp=spp, max_depth=max_depth, target=cap.light_target, include_eye=False,
+            stand_in_eye=eye_mesh, sentinel_at=sentinel_at)
+        self.params = mi.traverse(self.scene)
+        self.texture_key = self.info.lash_texture_key
 
-    fit_views, view_info, holes, inpainted, shadow_px, repeats = [], [], [], [], [], []
-    for k, v in enumerate(views):
-        near = fit_pixel_mask(v.camera, points, s)
-        ys, xs = np.nonzero(near)
-        if s.background == "true":
-            bg_path = cap_dir / "truth" / f"background_{v.name}.exr"
-            if not bg_path.exists():
-                raise LashgenError(f"{bg_path}: missing (capture with --backgrounds to fit on true backgrounds)")
-            bg = read_exr(bg_path)["RGB"]
+    def _rows(self, colour, view):
+        """Texture rows of the fit's colour profiles (view's albedo, or melanin -> sigma_a)."""
+        from lashgen.appearance.render_fit import melanin_rows_to_sigma
+
+        if self.model == "diffuse":
+            return self.lashes.rows(colour[view])
+        return melanin_rows_to_sigma(self.lashes.rows(colour))
+
+    def set_radius(self, radius):
+        """Radius profiles (n, 6) mm; takes effect at the next ``params.update()``."""
+        self.params[self.info.lash_curve_key] = self.mi.Float(self.info.curve_parameter(
+            self.lashes.control_points(radius)))
+
+    def set_state(self, radius, colour, view=0):
+        """Radius profiles and the colour a view renders (diffuse: that view's albedo)."""
+        from lashgen.appearance.render_fit import texture_tensor
+
+        self.set_radius(radius)
+        self.params[self.texture_key] = texture_tensor(self.mi, self.info.texture_rows(self._rows(colour, view)))
+        self.params.update()
+
+    def refresh(self):
+        """Re-attach the grad-enabled texture (for each chunk's kernels of a render)."""
+        self.params.set_dirty(self.texture_key)
+        self.params.update()
+
+
+@dataclass
+class FitState:
+    """Where the optimisation stands: log radius (n, 6), log colour ((V, n, 6, 3) albedo or
+    (n, 6, 2) melanin) and the iterations done."""
+
+    log_r: np.ndarray
+    log_c: np.ndarray
+    iteration: int = 0
+
+    @property
+    def radius(self):
+        return np.exp(self.log_r)
+
+    @property
+    def colour(self):
+        return np.exp(self.log_c)
+
+
+class AppearanceFit:
+    """The appearance fit of one capture, in named steps:
+
+        with AppearanceFit(capture, strands, settings) as fit:
+            while fit.state.iteration < fit.settings.iterations:
+                fit.step()               # one Adam iteration (shadows refreshed on schedule)
+            fit.evaluate()               # final residual and noise floors per view
+            result = fit.result()        # AppearanceResult, with fit.report()
+
+    capture : a capture folder or Capture; strands : a strands file path, a Strands, or None
+    (the capture's own); views : loaded Views to fit instead of the capture's (e.g. with
+    altered cameras); initial : (radius (n, 6), colour) instead of the paper's start, colour
+    (n, 6, 3) albedo or (n, 6, 2) melanin; with 0 iterations the report then scores that
+    state (e.g. the truth of a synthetic capture: the best residual these backgrounds allow).
+
+    Nothing is left on disk: the scene's curve file lives in a temporary folder removed as
+    soon as Mitsuba has read it. ``close()`` (or leaving the ``with`` block) drops the scene.
+    """
+
+    def __init__(self, capture, strands=None, settings=None, *, views=None, initial=None, quiet=True):
+        from lashgen.appearance.render_fit import FitLashes
+        from lashgen.capture import Capture, strands_in_views
+        from lashgen.model import read_strands
+        from lashgen.render.backend import mitsuba
+
+        t0 = time.time()
+        self.settings = s = settings or AppearanceSettings()
+        self.quiet = quiet
+        self.capture = cap = capture if isinstance(capture, Capture) else Capture.read(capture)
+        if views is None:
+            views = cap.load_views(s.views)
             if s.resolution:
-                bg = cv2.resize(bg, (v.camera.width, v.camera.height), interpolation=cv2.INTER_AREA)
+                views = [v.resized(*s.resolution) for v in views]
+        self.views = views
+        if strands is None or isinstance(strands, (str, Path)):
+            source = Path(strands) if strands else cap.path(cap.strands or "strands.json")
+            strands = read_strands(source)
         else:
-            hole = lash_mask(v.camera, points, radius_mm=0.05, extra_px=1.5)
-            bg = inpaint(v.image, hole)
-            holes.append(hole)
-            inpainted.append(bg)
-            # where the shadow ratio is needed: the hole and the rim inpainting reads from
-            ring = cv2.dilate(hole, np.ones((15, 15), np.uint8))[::SHADOW_STRIDE, ::SHADOW_STRIDE]
-            shadow_px.append(np.stack(np.nonzero(ring)[::-1], 1) * SHADOW_STRIDE)
-        repeats.append(None if v.repeat is None else v.repeat[ys, xs].astype(np.float64))
-        fit_views.append(SparseView(mi, scene, k, v.camera, np.stack([xs, ys], 1), v.image[ys, xs], bg,
-                                    exposure=exposure, info=info, max_depth=s.max_depth,
-                                    photo_indirect=s.photo_indirect))
-        z = v.camera.project(points[seen[k]])[1] if seen[k].any() else np.array([1.0])
-        view_info.append({"name": v.name, "pixels": int(len(xs)), "lashes_seen": int(seen[k].sum()),
-                          "blur_px_median": float(np.median(v.camera.blur_radius_px(z))),
-                          "lash_width_px_median": float(np.median(2 * 0.03 * v.camera.focal_px / z))})
-    total_px = sum(len(fv.pixels) for fv in fit_views)
-    setup = time.time() - t0
+            source = "strands"
+        self.strands = strands
+        self.points = points = strand_points(strands, source)
+        self.seen = strands_in_views(points, views)
+        if not self.seen.any():
+            raise LashgenError(f"{source}: no lash is inside any view (wrong strands file, units or cameras?)")
+        self.lashes = FitLashes(points)
+        radius, colour = self._start(initial)
+        self.mi = mitsuba()
+        self.scene = FitScene(self.mi, cap, views, self.lashes, radius, colour, model=s.model, spp=s.spp,
+                              max_depth=s.max_depth)
+        self._load_views()
+        self.state = FitState(np.log(radius), np.log(colour))
+        self.levels = MelaninLevels(np.array([LID_CODE[st.eyelid] for st in strands.lashes]), self.seen.any(axis=0),
+                                    self.state.log_c) if s.model == "hair" and s.melanin_levels else None
+        shapes = [radius.shape, colour.shape] if self.levels is None else [radius.shape, *self.levels.shapes]
+        self.adam = Adam(shapes, beta1=[RADIUS_BETA1] + [s.colour_beta1] * (len(shapes) - 1))
+        self.rng = stream(s.seed, "appearance.subsets")  # views and pixel shares drawn per iteration
+        has_eye = bool(cap.eye_mesh) and cap.path(cap.eye_mesh).exists()
+        self.shade = s.shadows and s.background == "inpaint" and has_eye and s.shadow_updates > 0
+        self.shadow_at = set(np.linspace(0, max(s.iterations - 1, 0), s.shadow_updates).astype(int).tolist()) \
+            if self.shade else set()
+        self.shadow_updates_done = 0
+        self.history, self.shadow_seconds, self.forward_seconds = [], 0.0, 0.0
+        self.evaluation = None
+        self.t0, self.setup_seconds = t0, time.time() - t0
 
-    def set_radius(r):
-        params["lashes.control_points"] = mi.Float(np.ravel(_with_sentinel(lashes.control_points(r), info))
-                                                   .astype(np.float32))
+    # -- setup ---------------------------------------------------------------------------
+    def _start(self, initial):
+        """Initial radius (n, 6) and colour: the paper's constants, or ``initial``."""
+        s, n = self.settings, self.lashes.n
+        radius = np.full((n, N_CONTROL), float(s.init_radius))
+        if s.model == "diffuse":
+            colour = np.full((len(self.views), n, N_CONTROL, 3), float(s.init_albedo))
+        else:
+            colour = np.broadcast_to(np.asarray(s.init_melanin, float), (n, N_CONTROL, 2)).copy()
+            if s.pheomelanin_ratio is not None:
+                colour[..., 1] = s.pheomelanin_ratio * colour[..., 0]
+        if initial is not None:
+            radius = np.array(initial[0], float).reshape(n, N_CONTROL)
+            colour = np.broadcast_to(np.asarray(initial[1], float), colour.shape).copy()
+        return radius, colour
 
-    def set_state(r, col, view=None):
-        set_radius(r)
-        params[tex_key] = texture_tensor(mi, _rows(lashes, col, s.model, view, info))
-        params.update()
+    def _load_views(self):
+        """Per view: the pixels near the lashes, the background (inpainted, or the truth),
+        where the shadow ratio is rendered, the second shot's pixels and the report's row."""
+        import cv2
 
-    def refresh():
-        params.set_dirty(tex_key)
-        params.update()
+        from lashgen.appearance.inpaint import inpaint, lash_mask
+        from lashgen.appearance.render_fit import SparseView
+        from lashgen.image import read_exr
 
-    # lash shadows on inpainted backgrounds: recomputed from the current radii a few times
-    has_eye = bool(cap.eye_mesh) and cap.path(cap.eye_mesh).exists()
-    shade = s.shadows and s.background == "inpaint" and has_eye and s.shadow_updates > 0
-    shadow_at = set(np.linspace(0, max(s.iterations - 1, 0), s.shadow_updates).astype(int).tolist()) if shade else set()
+        s, cap, points = self.settings, self.capture, self.points
+        self.fit_views, self.view_info, self.holes, self.inpainted, self.shadow_px, self.repeats = [], [], [], [], [], []
+        for k, v in enumerate(self.views):
+            ys, xs = np.nonzero(fit_pixel_mask(v.camera, points, s))
+            if s.background == "true":
+                bg_path = cap.root / "truth" / f"background_{v.name}.exr"
+                if not bg_path.exists():
+                    raise LashgenError(f"{bg_path}: missing (capture with --backgrounds to fit on true backgrounds)")
+                bg = read_exr(bg_path)["RGB"]
+                if s.resolution:
+                    bg = cv2.resize(bg, (v.camera.width, v.camera.height), interpolation=cv2.INTER_AREA)
+            else:
+                hole = lash_mask(v.camera, points, radius_mm=INPAINT_RADIUS_MM, extra_px=INPAINT_EXTRA_PX)
+                bg = inpaint(v.image, hole)
+                self.holes.append(hole)
+                self.inpainted.append(bg)
+                # where the shadow ratio is needed: the hole and the rim inpainting reads from
+                rim = np.ones((SHADOW_RIM_PX, SHADOW_RIM_PX), np.uint8)
+                ring = cv2.dilate(hole, rim)[::SHADOW_STRIDE, ::SHADOW_STRIDE]
+                self.shadow_px.append(np.stack(np.nonzero(ring)[::-1], 1) * SHADOW_STRIDE)
+            self.repeats.append(None if v.repeat is None else v.repeat[ys, xs].astype(np.float64))
+            self.fit_views.append(SparseView(self.mi, self.scene.scene, k, v.camera, np.stack([xs, ys], 1),
+                                             v.image[ys, xs], bg, exposure=cap.exposure_scale, info=self.scene.info,
+                                             max_depth=s.max_depth, photo_indirect=s.photo_indirect))
+            z = v.camera.project(points[self.seen[k]])[1] if self.seen[k].any() else np.array([1.0])
+            self.view_info.append({"name": v.name, "pixels": int(len(xs)), "lashes_seen": int(self.seen[k].sum()),
+                                   "blur_px_median": float(np.median(v.camera.blur_radius_px(z))),
+                                   "lash_width_px_median": float(np.median(2 * TYPICAL_RADIUS_MM * v.camera.focal_px
+                                                                           / z))})
+        self.total_px = sum(len(fv.pixels) for fv in self.fit_views)
 
-    def update_shadows(r):
+    # -- steps ---------------------------------------------------------------------------
+    def update_shadows(self, radius=None):
+        """Re-render the lashes' shadows on the inpainted backgrounds from the radii (default
+        the current state's); returns the seconds it took."""
+        from lashgen.render.scene import MIN_CURVE_RADIUS_MM
+
         t = time.time()
-        set_radius(r)
-        params.update()
-        with_l = [fv.irradiance_behind(spp=s.shadow_spp, seed=k, pixels=shadow_px[k])
-                  for k, fv in enumerate(fit_views)]
-        set_radius(np.full_like(r, 1e-4))  # lashes shrunk to nothing: the unshadowed eye
-        params.update()
-        for k, fv in enumerate(fit_views):
-            without = fv.irradiance_behind(spp=s.shadow_spp, seed=k, pixels=shadow_px[k])
-            fv.set_background(lash_shadow_background(shadow_px[k], inpainted[k], holes[k], with_l[k], without,
-                                                     stride=SHADOW_STRIDE))
-        return time.time() - t
+        r = self.state.radius if radius is None else radius
+        fs, s, u = self.scene, self.settings, self.shadow_updates_done
+        seeds = [render_seed(s.seed, "appearance.shadow", u, k) for k in range(len(self.fit_views))]
+        fs.set_radius(r)
+        fs.params.update()
+        with_l = [fv.irradiance_behind(spp=s.shadow_spp, seed=seeds[k], pixels=self.shadow_px[k])
+                  for k, fv in enumerate(self.fit_views)]
+        fs.set_radius(np.full_like(r, MIN_CURVE_RADIUS_MM))  # lashes shrunk to nothing: the unshadowed eye
+        fs.params.update()
+        for k, fv in enumerate(self.fit_views):
+            without = fv.irradiance_behind(spp=s.shadow_spp, seed=seeds[k], pixels=self.shadow_px[k])
+            fv.set_background(lash_shadow_background(self.shadow_px[k], self.inpainted[k], self.holes[k], with_l[k],
+                                                     without, stride=SHADOW_STRIDE))
+        self.shadow_updates_done += 1
+        dt = time.time() - t
+        self.shadow_seconds += dt
+        return dt
 
-    shadow_seconds = 0.0
+    def gradients(self):
+        """(loss, d loss / d radius (n, 6), d loss / d colour) of the current state over this
+        iteration's views and pixel shares (unbiased estimates of the full L1 loss)."""
+        import drjit as dr
 
-    log_r = np.log(radius)
-    log_c = np.log(colour)
-    tied = s.model == "hair" and s.pheomelanin_ratio is not None
-    levels = MelaninLevels(np.array([LID_CODE[st.eyelid] for st in strands.lashes]), seen.any(axis=0),
-                           log_c) if s.model == "hair" and s.melanin_levels else None
-    shapes = [log_r.shape, log_c.shape] if levels is None else [log_r.shape, *levels.shapes]
-    adam = Adam(shapes, beta1=[0.9] + [s.colour_beta1] * (len(shapes) - 1))
-    history = []
-    rng = np.random.default_rng([s.seed, 5])
+        from lashgen.appearance.render_fit import sigma_grad_to_melanin
 
-    for it in range(s.iterations):
-        t_it = time.time()
-        r, col = np.exp(log_r), np.exp(log_c)
-        if it in shadow_at:
-            shadow_seconds += update_shadows(r)
+        s, fs, lashes, st = self.settings, self.scene, self.lashes, self.state
+        r, col = st.radius, st.colour
         g_r, g_c = np.zeros_like(r), np.zeros_like(col)
-        loss = 0.0
-        order = range(len(views)) if not s.views_per_iteration else \
-            rng.choice(len(views), min(s.views_per_iteration, len(views)), replace=False)
-        scale = len(views) / len(order)  # unbiased when sampling views
+        loss, n_views = 0.0, len(self.views)
+        order = range(n_views) if not s.views_per_iteration else \
+            self.rng.choice(n_views, min(s.views_per_iteration, n_views), replace=False)
+        scale = n_views / len(order)  # unbiased when sampling views
         for k in order:
-            fv = fit_views[k]
-            set_state(r, col, k)
-            dr.enable_grad(params[tex_key])
-            params.update()
+            fv = self.fit_views[k]
+            fs.set_state(r, col, k)
+            dr.enable_grad(fs.params[fs.texture_key])
+            fs.params.update()
             adj_img = np.zeros((fv.camera.height, fv.camera.width, 3))
 
             def adjoint(values, idx, fv=fv, adj_img=adj_img):
-                g = np.sign(values - fv.photo[idx]) * (scale / (3 * total_px * s.pixel_fraction))
+                g = np.sign(values - fv.photo[idx]) * (scale / (3 * self.total_px * s.pixel_fraction))
                 adj_img[fv.pixels[idx, 1], fv.pixels[idx, 0]] = g  # last call (odd half) is kept
                 return g
 
-            subset = _share(rng, len(fv.pixels), s.pixel_fraction)
-            img = fv.render(spp=s.spp, seed=it * 131 + k, adjoint=adjoint, refresh=refresh, subset=subset)
+            subset = _share(self.rng, len(fv.pixels), s.pixel_fraction)
+            img = fv.render(spp=s.spp, seed=render_seed(s.seed, "appearance.forward", st.iteration, k),
+                            adjoint=adjoint, refresh=fs.refresh, subset=subset)
             photo = fv.photo if subset is None else fv.photo[subset]
-            loss += np.abs(img - photo).sum() / (3 * total_px) * scale / s.pixel_fraction
-            g_tex = np.asarray(dr.grad(params[tex_key]))[:, :, :].sum(axis=1)
-            dr.disable_grad(params[tex_key])
-            params.update()
-            g_rows = g_tex[: n * lashes.segments]
+            loss += np.abs(img - photo).sum() / (3 * self.total_px) * scale / s.pixel_fraction
+            g_tex = np.asarray(dr.grad(fs.params[fs.texture_key]))[:, :, :].sum(axis=1)
+            dr.disable_grad(fs.params[fs.texture_key])
+            fs.params.update()
+            g_rows = g_tex[: lashes.n * lashes.segments]
             if s.model == "diffuse":
                 g_c[k] += lashes.rows_grad(g_rows)
             else:
                 g_c += lashes.rows_grad(sigma_grad_to_melanin(g_rows))
             g_r += fv.radius_gradient(lashes, r, adj_img, samples_per_segment=s.edge_samples,
-                                      seed=it * 131 + k + 7)
-        decay = s.lr_decay ** (it / max(1, s.iterations - 1))
+                                      seed=render_seed(s.seed, "appearance.edge_trace", st.iteration, k))
+        return loss, g_r, g_c
+
+    def step(self):
+        """One iteration: shadows if due, gradients, one Adam step on log radius and log
+        colour (hair: level per lid plus deviations), bounds. Returns its history row."""
+        s, st = self.settings, self.state
+        t_it = time.time()
+        if st.iteration in self.shadow_at:
+            self.update_shadows()
+        loss, g_r, g_c = self.gradients()
+        r, col = st.radius, st.colour
+        decay = s.lr_decay ** (st.iteration / max(1, s.iterations - 1))
         g_log_c = g_c * col
+        tied = s.model == "hair" and s.pheomelanin_ratio is not None
         if tied:  # pheomelanin = ratio * eumelanin: both move with log eumelanin
             g_log_c = np.stack([g_log_c.sum(-1), np.zeros_like(g_log_c[..., 0])], -1)
-        hi = np.log(0.95) if s.model == "diffuse" else np.log(20.0)
-        if levels is None:
-            log_r, log_c = adam.step([log_r, log_c], [g_r * r, g_log_c], [s.lr * decay, s.colour_lr * decay])
-            log_c = np.clip(log_c, np.log(1e-3), hi)
+        lo, hi = np.log(MIN_COLOUR), np.log(MAX_ALBEDO if s.model == "diffuse" else MAX_MELANIN)
+        if self.levels is None:
+            log_r, log_c = self.adam.step([st.log_r, st.log_c], [g_r * r, g_log_c], [s.lr * decay, s.colour_lr * decay])
+            log_c = np.clip(log_c, lo, hi)
         else:
-            log_r, *state = adam.step([log_r, *levels.state], [g_r * r, *levels.gradients(g_log_c)],
-                                      [s.lr * decay, s.colour_lr * decay, s.deviation_lr * decay])
-            log_c = levels.set(state, np.log(1e-3), hi)
-        log_r = np.clip(log_r, np.log(s.radius_bounds[0]), np.log(s.radius_bounds[1]))
+            log_r, *levels = self.adam.step([st.log_r, *self.levels.state], [g_r * r, *self.levels.gradients(g_log_c)],
+                                            [s.lr * decay, s.colour_lr * decay, s.deviation_lr * decay])
+            log_c = self.levels.set(levels, lo, hi)
+        st.log_r = np.clip(log_r, np.log(s.radius_bounds[0]), np.log(s.radius_bounds[1]))
         if tied:
             log_c[..., 1] = log_c[..., 0] + np.log(s.pheomelanin_ratio)
-        dt = time.time() - t_it
-        history.append({"iteration": it, "loss": float(loss), "seconds": dt})
-        if levels is not None:
-            history[-1]["melanin_level"] = np.exp(levels.level[:, 0]).tolist()
-        _progress(it, s.iterations, loss, dt, quiet)
-    if not quiet and s.iterations:
-        print(file=sys.stderr)
-    r, col = np.exp(log_r), np.exp(log_c)
-    if shade and not s.iterations:
-        shadow_seconds += update_shadows(r)
-    # one plain forward render of what an iteration renders (its views, its share of their
-    # pixels), for the iteration-cost ratio
-    per_iteration = min(s.views_per_iteration or len(views), len(views))
-    t_fwd = time.time()
-    for k, fv in enumerate(fit_views[:per_iteration]):
-        set_state(r, col, k)
-        fv.render(spp=s.spp, seed=8001 + k, subset=_share(rng, len(fv.pixels), s.pixel_fraction))
-    forward_seconds = time.time() - t_fwd
-    # final residual per view and the Monte Carlo noise floors, on at most EVAL_PIXELS random
-    # pixels of each view: the renderer's (two seeds of the final state) and, where the
-    # capture has second shots, the photos' own (photo vs repeat); see residual_floor
-    final, floor, photo_floor = [], [], []
-    for k, fv in enumerate(fit_views):
-        set_state(r, col, k)
-        sub = _share(rng, len(fv.pixels), min(1.0, EVAL_PIXELS / len(fv.pixels)))
-        a = fv.render(spp=s.spp, seed=9001 + k, subset=sub)
-        b = fv.render(spp=s.spp, seed=9501 + k, subset=sub)
-        photo = fv.photo if sub is None else fv.photo[sub]
-        final.append(float(np.abs(a - photo).mean()))
-        floor.append(float(np.abs(a - b).mean() / np.sqrt(2)))
-        view_info[k].update(loss=final[-1], noise_floor=floor[-1])
-        if repeats[k] is not None:
-            again = repeats[k] if sub is None else repeats[k][sub]
-            photo_floor.append(float(np.abs(photo - again).mean() / np.sqrt(2)))
-            view_info[k].update(photo_noise_floor=photo_floor[-1],
-                                floor=residual_floor(floor[-1], photo_floor[-1]))
-    albedo = melanin = view_albedo = None
-    if s.model == "diffuse":
-        view_albedo = col
-        albedo = darkest_views_albedo(col, seen, s.init_albedo)
-    else:
-        melanin = col
-    weights = np.array([len(fv.pixels) for fv in fit_views], float)
-    report = {"version": 1, "model": s.model, "iterations": s.iterations, "spp": s.spp,
-              "resolution": [views[0].camera.width, views[0].camera.height], "lashes": n,
-              "lashes_seen": int(seen.any(axis=0).sum()), "setup_seconds": setup,
-              "seconds": time.time() - t0, "loss": float(np.average(final, weights=weights)),
-              "noise_floor": float(np.average(floor, weights=weights)), "views": view_info,
-              "forward_seconds": forward_seconds, "shadows": bool(shade), "shadow_seconds": shadow_seconds,
-              "history": history}
-    report["loss_over_renderer_floor"] = report["loss"] / max(report["noise_floor"], 1e-12)
-    if len(photo_floor) == len(fit_views):  # every view has a second shot
-        report["photo_noise_floor"] = float(np.average(photo_floor, weights=weights))
-        report["floor"] = float(np.average([vi["floor"] for vi in view_info], weights=weights))
-        report["floor_kind"] = "renderer and photo"
-    else:
-        report["floor"], report["floor_kind"] = report["noise_floor"], "renderer only (no second shots)"
-    report["loss_over_floor"] = report["loss"] / max(report["floor"], 1e-12)
-    return AppearanceResult(r, albedo, melanin, view_albedo, seen, report)
+        st.log_c = log_c
+        row = {"iteration": st.iteration, "loss": float(loss), "seconds": time.time() - t_it}
+        if self.levels is not None:
+            row["melanin_level"] = np.exp(self.levels.level[:, 0]).tolist()
+        self.history.append(row)
+        _progress(st.iteration, s.iterations, loss, row["seconds"], self.quiet)
+        st.iteration += 1
+        return row
+
+    def run(self):
+        """All remaining iterations; returns self."""
+        while self.state.iteration < self.settings.iterations:
+            self.step()
+        if not self.quiet and self.settings.iterations:
+            print(file=sys.stderr)
+        return self
+
+    def evaluate(self):
+        """Score the current state: one plain forward render of what an iteration renders
+        (for the iteration-cost ratio), then per view the L1 residual and the Monte Carlo
+        noise floors on at most EVAL_PIXELS random pixels: the renderer's (two seeds) and,
+        where the capture has second shots, the photos' (photo vs repeat); see
+        residual_floor. Returns the per-view rows (also in the report)."""
+        s, fs = self.settings, self.scene
+        r, col = self.state.radius, self.state.colour
+        if self.shade and not self.shadow_updates_done:
+            self.update_shadows(r)
+        per_iteration = min(s.views_per_iteration or len(self.views), len(self.views))
+        t_fwd = time.time()
+        for k, fv in enumerate(self.fit_views[:per_iteration]):
+            fs.set_state(r, col, k)
+            fv.render(spp=s.spp, seed=render_seed(s.seed, "appearance.timing", k),
+                      subset=_share(self.rng, len(fv.pixels), s.pixel_fraction))
+        self.forward_seconds = time.time() - t_fwd
+        final, floor, photo_floor = [], [], []
+        for k, fv in enumerate(self.fit_views):
+            fs.set_state(r, col, k)
+            sub = _share(self.rng, len(fv.pixels), min(1.0, EVAL_PIXELS / len(fv.pixels)))
+            a = fv.render(spp=s.spp, seed=render_seed(s.seed, "appearance.floor", 0, k), subset=sub)
+            b = fv.render(spp=s.spp, seed=render_seed(s.seed, "appearance.floor", 1, k), subset=sub)
+            photo = fv.photo if sub is None else fv.photo[sub]
+            final.append(float(np.abs(a - photo).mean()))
+            floor.append(float(np.abs(a - b).mean() / np.sqrt(2)))
+            self.view_info[k].update(loss=final[-1], noise_floor=floor[-1])
+            if self.repeats[k] is not None:
+                again = self.repeats[k] if sub is None else self.repeats[k][sub]
+                photo_floor.append(float(np.abs(photo - again).mean() / np.sqrt(2)))
+                self.view_info[k].update(photo_noise_floor=photo_floor[-1],
+                                         floor=residual_floor(floor[-1], photo_floor[-1]))
+        self.evaluation = {"final": final, "floor": floor, "photo_floor": photo_floor}
+        return self.view_info
+
+    def report(self):
+        """The report dict (see docs/fit-appearance.md); evaluates first if not done."""
+        if self.evaluation is None:
+            self.evaluate()
+        s, e = self.settings, self.evaluation
+        weights = np.array([len(fv.pixels) for fv in self.fit_views], float)
+        v0 = self.views[0].camera
+        rep = {"version": 1, "model": s.model, "iterations": s.iterations, "spp": s.spp,
+               "resolution": [v0.width, v0.height], "lashes": self.lashes.n,
+               "lashes_seen": int(self.seen.any(axis=0).sum()), "setup_seconds": self.setup_seconds,
+               "seconds": time.time() - self.t0, "loss": float(np.average(e["final"], weights=weights)),
+               "noise_floor": float(np.average(e["floor"], weights=weights)), "views": self.view_info,
+               "forward_seconds": self.forward_seconds, "shadows": bool(self.shade),
+               "shadow_seconds": self.shadow_seconds, "history": self.history}
+        rep["loss_over_renderer_floor"] = rep["loss"] / max(rep["noise_floor"], 1e-12)
+        if len(e["photo_floor"]) == len(self.fit_views):  # every view has a second shot
+            rep["photo_noise_floor"] = float(np.average(e["photo_floor"], weights=weights))
+            rep["floor"] = float(np.average([vi["floor"] for vi in self.view_info], weights=weights))
+            rep["floor_kind"] = "renderer and photo"
+        else:
+            rep["floor"], rep["floor_kind"] = rep["noise_floor"], "renderer only (no second shots)"
+        rep["loss_over_floor"] = rep["loss"] / max(rep["floor"], 1e-12)
+        return rep
+
+    def result(self):
+        """AppearanceResult of the current state, with the report."""
+        r, col = self.state.radius, self.state.colour
+        albedo = melanin = view_albedo = None
+        if self.settings.model == "diffuse":
+            view_albedo = col
+            albedo = darkest_views_albedo(col, self.seen, self.settings.init_albedo)
+        else:
+            melanin = col
+        return AppearanceResult(r, albedo, melanin, view_albedo, self.seen, self.report())
+
+    def close(self):
+        """Drop the Mitsuba scene and views (their memory); the fit cannot step after this."""
+        self.fit_views, self.scene = [], None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+def fit_appearance(capture_dir, *, strands_path=None, settings=None, quiet=False, initial=None):
+    """Fit per-lash radius and colour profiles to a capture (``AppearanceFit`` run to the
+    end). Returns AppearanceResult; ``initial`` as AppearanceFit's."""
+    with AppearanceFit(capture_dir, strands_path, settings, initial=initial, quiet=quiet) as fit:
+        fit.run()
+        fit.evaluate()
+        return fit.result()
 
 
 class MelaninLevels:
@@ -530,73 +716,6 @@ def lash_shadow_background(pixels, inpainted, hole, with_lashes, without_lashes,
                         interpolation=cv2.INTER_LINEAR)[:h, :w, None]
     fill = inpaint(np.clip(shadow, 0.0, 1.0), hole)
     return inpainted * np.where(hole[..., None] > 0, shadow / np.maximum(fill, 1e-3), 1.0)
-
-
-def _with_sentinel(ctrl, info):
-    """Append the sentinel curve (see scene.write_lash_curves) to the control points."""
-    return np.concatenate([ctrl, info.sentinel[None]]) if info.sentinel is not None else ctrl
-
-
-def _rows(lashes, colour, model, view, info):
-    if model == "diffuse":
-        rows = lashes.rows(colour[view])
-    else:
-        from lashgen.appearance.render_fit import melanin_rows_to_sigma
-
-        rows = melanin_rows_to_sigma(lashes.rows(colour))
-    if info.sentinel is not None:
-        rows = np.concatenate([rows, np.repeat(rows[-1:], lashes.segments, axis=0)])
-    return rows
-
-
-def _build_fit_scene(mi, cap_dir, cap, views, lashes, radius, colour, s):
-    """Mitsuba scene: one thin-lens sensor per view, the lashes as one bsplinecurve shape,
-    the eye region as a grey occluder, and the capture's lights (a uniform environment
-    when the capture has none)."""
-    import os
-    import tempfile
-
-    from lashgen.render.curves import curve_file_text
-    from lashgen.render.scene import SceneInfo, light_dicts, sensor_dict, bitmap_texture
-
-    work = tempfile.mkdtemp(prefix="lashgen-fit-")
-    scene = {"type": "scene", "integrator": {"type": "path", "max_depth": int(s.max_depth)}}
-    for k, v in enumerate(views):
-        scene[f"sensor_{k:02d}"] = sensor_dict(mi, v.camera, spp=s.spp)
-    lights = cap.lights or [{"name": "env", "type": "environment", "top": 1.0, "bottom": 1.0,
-                                    "colour_temperature": 6500}]
-    scene.update(light_dicts(mi, lights, np.asarray(cap.light_target or [0, 1.5, 11.0], float)))
-    info = SceneInfo(lash_count=lashes.n, segments_per_lash=lashes.segments)
-    eye_mesh = cap.eye_mesh
-    # sentinel curve (see scene.write_lash_curves): a tiny lash 10 m behind the lashes, away
-    # from the cameras, where no ray of the fit ever goes
-    towards_cameras = np.mean([v.camera.origin for v in views], axis=0) - lashes.points[:, 0].mean(axis=0)
-    centre = lashes.points[:, 0].mean(axis=0) - 1e4 * towards_cameras / np.linalg.norm(towards_cameras)
-    if eye_mesh and (cap_dir / eye_mesh).exists():
-        scene["eye"] = {"type": "obj", "filename": str(cap_dir / eye_mesh),
-                        "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.3, 0.25, 0.22]}}}
-    sentinel = np.concatenate([centre + np.arange(POINTS + 2)[:, None] * [0, 0, 1e-3],
-                               np.full((POINTS + 2, 1), 1e-4)], axis=1)
-    info.sentinel = sentinel
-    ctrl = _with_sentinel(lashes.control_points(radius), info)
-    path = os.path.join(work, "lashes.txt")
-    with open(path, "w") as f:
-        f.write(curve_file_text(ctrl))
-    rows = _rows(lashes, colour, s.model, 0, info)
-    tex = bitmap_texture(mi, np.repeat(rows[:, None, :], 2, axis=1), raw=True, nearest=True, wrap="clamp")
-    if s.model == "hair":
-        bsdf = {"type": "hair", "sigma_a": tex, "longitudinal_roughness": 0.25, "azimuthal_roughness": 0.3,
-                "scale_tilt": 2.0}
-        key = "lashes.bsdf.sigma_a.data"
-    else:
-        bsdf = {"type": "diffuse", "reflectance": tex}
-        key = "lashes.bsdf.reflectance.data"
-    scene["lashes"] = {"type": "bsplinecurve", "filename": path, "bsdf": bsdf}
-    sc = mi.load_dict(scene)
-    for shape in sc.shapes():
-        if not shape.is_mesh():
-            info.lash_shape = shape
-    return sc, info, key
 
 
 def write_result(result, strands_path, out_path, *, report_path=None):

@@ -30,9 +30,28 @@ from lashgen.render.behind import step_past_lashes
 from lashgen.render.curves import bspline_interpolation_matrix
 from lashgen.model.profiles import N_CONTROL, segment_weights
 from lashgen.model.prior import EUMELANIN_SIGMA_A, PHEOMELANIN_SIGMA_A
+from lashgen.render.scene import MIN_CURVE_RADIUS_MM
+from lashgen.seeds import render_seed, stream
 
 
-_PHOTO_SKIPS = 2  # lashes a point of the eye may be seen through for its light to be read off the photo
+# Lashes a point of the eye may be seen through for its light to be read off the photo: a
+# lash in front of another in front of the skin is rare; 2 covers it, deeper stacks are traced
+_PHOTO_SKIPS = 2
+# Camera-space depth (mm) below which a point counts as at the camera: guards the division
+# of the projection; every scene point is >= NEAR_CLIP_MM (1 mm) away
+_MIN_DEPTH_MM = 1e-6
+# Edge sampling: L_out is traced at 1.03 r from the centre line, 3 % outside the silhouette:
+# off the lash for every radius, yet well inside the pixel the edge falls in (lashes are 1-8 px
+# wide at native resolution, so 3 % of a radius is < 0.15 px)
+_OUTSIDE_EDGE = 1.03
+# Central-difference step (mm) of the edge's pixel Jacobian: 0.1 um, 1/100 of the thinnest lash
+# radius allowed (0.004 mm), where the projection is linear to float64 precision
+_JACOBIAN_STEP_MM = 1e-4
+# Rays per drjit launch: chunks of this many pixels x spp (forward), samples (edges) or rays
+# (irradiance) keep one launch's memory around 1-2 GB on the LLVM backend at the fit's spp
+_RENDER_CHUNK_PIXELS = 60_000
+_EDGE_CHUNK = 300_000
+_IRRADIANCE_CHUNK_RAYS = 1 << 21
 
 
 def profile_matrix(t):
@@ -64,7 +83,7 @@ class FitLashes:
     def control_points(self, radius):
         """(n, M + 2, 4) control points of radius profiles (n, 6), mm."""
         r = np.einsum("kp,np->nk", self.ctrl_w, radius)
-        return np.concatenate([self.ctrl_xyz, np.maximum(r, 1e-4)[..., None]], axis=-1)
+        return np.concatenate([self.ctrl_xyz, np.maximum(r, MIN_CURVE_RADIUS_MM)[..., None]], axis=-1)
 
     def rows(self, profile):
         """Texture rows (n * (M - 1), C) of per-lash profiles (n, 6, C) at segment middles."""
@@ -118,7 +137,7 @@ class SparseView:
         self._bg = [mi.Float(np.ascontiguousarray(self.background_full[..., c].ravel())) for c in range(3)]
         from lashgen.render.labels import shape_id
 
-        self._lash_id = shape_id(mi, info.lash_shape)
+        self.lash_id = shape_id(mi, info.lash_shape)  # the lash shape's id in ray hits
         self._real_segments = info.lash_count * info.segments_per_lash
         self.photo_indirect = bool(photo_indirect)
         self._w2c = [[float(x) for x in row] for row in camera.world_to_camera()]
@@ -170,12 +189,12 @@ class SparseView:
         cx, cy, cz = [rt[i][0] * p.x + rt[i][1] * p.y + rt[i][2] * p.z + rt[i][3] for i in range(3)]
         w, h = int(self.camera.width), int(self.camera.height)
         f = float(self.camera.focal_px)  # a numpy scalar here would pull the rays to the host
-        z = dr.maximum(cz, 1e-6)
+        z = dr.maximum(cz, _MIN_DEPTH_MM)
         u, v = f * cx / z + w / 2, f * cy / z + h / 2
         u, v = dr.select(dr.isfinite(u), u, -1.0), dr.select(dr.isfinite(v), v, -1.0)
-        is_eye = si2.is_valid() & (dr.reinterpret_array(mi.UInt32, si2.shape) != self._lash_id)
+        is_eye = si2.is_valid() & (dr.reinterpret_array(mi.UInt32, si2.shape) != self.lash_id)
         use = active & is_eye & (cz > 0) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
-        back = step_past_lashes(mi, self.scene, si2.spawn_ray_to(self._eye_point), self._lash_id,
+        back = step_past_lashes(mi, self.scene, si2.spawn_ray_to(self._eye_point), self.lash_id,
                                 max_skips=_PHOTO_SKIPS, active=use)
         use &= ~self.scene.ray_test(back, use)
         flat = mi.UInt32(dr.clip(mi.Int32(v), 0, h - 1)) * w + mi.UInt32(dr.clip(mi.Int32(u), 0, w - 1))
@@ -187,7 +206,7 @@ class SparseView:
         (flat) pixel index."""
         mi, dr = self.mi, self.dr
         si = self.scene.ray_intersect(ray)
-        is_lash = si.is_valid() & (dr.reinterpret_array(mi.UInt32, si.shape) == self._lash_id) \
+        is_lash = si.is_valid() & (dr.reinterpret_array(mi.UInt32, si.shape) == self.lash_id) \
             & (si.prim_index < self._real_segments)
         lash = self._lash_radiance(si, sampler, is_lash) * self.exposure
         lash = dr.select(dr.isfinite(lash), lash, 0.0)  # rare NaNs from degenerate continuations
@@ -213,7 +232,7 @@ class SparseView:
 
     # -- forward render of the view's pixels (and colour gradients) -------------------------
     def render(self, *, spp, seed, adjoint=None, refresh=None, decorrelate=True, subset=None, 
-               chunk=60000):
+               chunk=_RENDER_CHUNK_PIXELS):
         """Rendered values (P, 3) of the view's pixels. With ``adjoint(values, slice) ->
         (m, 3)``, back-propagates sum(adjoint * values) into grad-enabled scene parameters.
         decorrelate: the adjoint of even samples is computed from the odd samples' image and
@@ -231,7 +250,7 @@ class SparseView:
             px = self.pixels[which[sl]]
             m = len(px)
             n = m * spp
-            sampler, pid, ray = self._camera_rays(px, spp, int(seed) * 7919 + c0 // chunk)
+            sampler, pid, ray = self._camera_rays(px, spp, render_seed(seed, "appearance.chunk", c0 // chunk))
             flat = dr.gather(mi.UInt32, mi.UInt32((px[:, 1] * w + px[:, 0]).astype(np.uint32)), pid)
             if refresh is not None and adjoint is not None:
                 refresh()  # re-attach grad-enabled textures for this chunk's kernels
@@ -265,7 +284,7 @@ class SparseView:
         self.background_full = np.asarray(background, dtype=np.float32)
         self._bg = [self.mi.Float(np.ascontiguousarray(self.background_full[..., c].ravel())) for c in range(3)]
 
-    def irradiance_behind(self, *, spp, seed, pixels=None, chunk=1 << 21):
+    def irradiance_behind(self, *, spp, seed, pixels=None, chunk=_IRRADIANCE_CHUNK_RAYS):
         """(Q,) direct irradiance at the surface each pixel sees through the lashes: camera
         rays step past lash hits, then one light sample with its shadow ray (lashes cast
         shadows). With the same seed and the lashes shrunk to nothing it gives the unshadowed
@@ -277,9 +296,9 @@ class SparseView:
         per = max(1, chunk // spp)
         for c0 in range(0, len(pixels), per):
             px = pixels[c0:c0 + per]
-            sampler, _, ray = self._camera_rays(px, spp, int(seed) * 7919 + c0 // per)
+            sampler, _, ray = self._camera_rays(px, spp, render_seed(seed, "appearance.shadow_chunk", c0 // per))
             with dr.suspend_grad():
-                ray = step_past_lashes(mi, self.scene, ray, self._lash_id)
+                ray = step_past_lashes(mi, self.scene, ray, self.lash_id)
                 si = self.scene.ray_intersect(ray)
                 ok = si.is_valid()
                 ds, em_w = self.scene.sample_emitter_direction(si, sampler.next_2d(), True, ok)
@@ -291,14 +310,14 @@ class SparseView:
         return out
 
     # -- radius gradient by thin-lens edge sampling ------------------------------------------
-    def radius_gradient(self, lashes, radius, adjoint_image, *, samples_per_segment=300, seed=0, chunk=300000):
+    def radius_gradient(self, lashes, radius, adjoint_image, *, samples_per_segment=300, seed=0, chunk=_EDGE_CHUNK):
         """d(sum(adjoint_image * image)) / d(radius profiles), (n, 6).
 
         adjoint_image : (h, w, 3) float, zero outside the view's pixels
         """
         mi, dr = self.mi, self.dr
         cam = self.camera
-        rng = np.random.default_rng([int(seed), 17])
+        rng = stream(seed, "appearance.edge")
         ctrl = lashes.control_points(radius)  # (n, M+2, 4)
         n, k = ctrl.shape[:2]
         segs = k - 3
@@ -340,7 +359,7 @@ class SparseView:
                 return np.stack([f * fx / focus + cam.width / 2, f * fy / focus + cam.height / 2], axis=1)
 
             x = project(edge)
-            d = 1e-4
+            d = _JACOBIAN_STEP_MM
             jt = (project(edge + d * dc) - project(edge - d * dc)) / (2 * d)
             jm = (project(edge + d * across_dir) - project(edge - d * across_dir)) / (2 * d)
             det = np.abs(jt[:, 0] * jm[:, 1] - jt[:, 1] * jm[:, 0])
@@ -354,11 +373,12 @@ class SparseView:
             if not len(sel):
                 continue
             inside = c[sel] + (across[sel] * r[sel])[:, None] * across_dir[sel]
-            outside = c[sel] + (1.03 * r[sel])[:, None] * across_dir[sel]
+            outside = c[sel] + (_OUTSIDE_EDGE * r[sel])[:, None] * across_dir[sel]
             flat = np.concatenate([px[sel, 1] * w + px[sel, 0]] * 2)
             origins = np.concatenate([lens[sel]] * 2)
             targets = np.concatenate([inside, outside])
-            values = self._trace_camera_space(origins, targets, flat, to_world, seed * 1000 + c0 // chunk + 1)
+            values = self._trace_camera_space(origins, targets, flat, to_world,
+                                              render_seed(seed, "appearance.edge_chunk", c0 // chunk))
             diff = values[: len(sel)] - values[len(sel):]
             contrib = np.sum(g_px[sel] * diff, axis=1) * weight[sel]
             np.add.at(g_ctrl, (lash[sel, None], j[sel, None] + np.arange(4)[None]), contrib[:, None] * basis[sel])

@@ -27,6 +27,7 @@ import numpy as np
 from lashgen.capture.format import Capture, View
 from lashgen.errors import LashgenError
 from lashgen.fileio import atomic_write_text
+from lashgen.seeds import render_seed, stream
 
 DEFAULT_RESOLUTION = (2048, 1536)
 
@@ -37,9 +38,9 @@ def capture_individual(seed, *, params=None, eye=None):
     from lashgen.eye.morphology import random_morphology
     from lashgen.model import default_prior, load_params, sample_lashes
 
-    rng = np.random.default_rng([int(seed), 12])
+    rng = stream(seed, "capture.person")
     person = default_prior().random_person(rng) if params is None else load_params(params)
-    morph_rng = np.random.default_rng([int(seed), 13])
+    morph_rng = stream(seed, "capture.morphology")
     region = build_eye_region(random_morphology(morph_rng).replace(aperture=1.0)) if eye is None else load_eye(eye)
     lashes = sample_lashes(person, region, int(rng.integers(2 ** 31)))
     return person, region, lashes
@@ -50,7 +51,7 @@ def capture_look(seed, lash_model="hair"):
     from lashgen.render.scene import Look
     from lashgen.render.textures import skin_tone
 
-    rng = np.random.default_rng([int(seed), 14])
+    rng = stream(seed, "capture.look")
     return Look(skin_tone=tuple(float(x) for x in skin_tone(rng.uniform(0, 0.8))),
                 iris_colour=str(rng.choice(["brown", "dark-brown", "hazel", "green", "blue", "grey"])),
                 texture_variant=int(rng.integers(6)), lash_model=lash_model)
@@ -63,11 +64,8 @@ def write_backgrounds(mi, scene, info, cams, *, spp, seed, scale, out):
     from lashgen.image import write_exr
 
     for i, cam in enumerate(cams):
-        linear = render_behind_lashes(mi, scene, info, sensor_index=i, spp=spp, seed=int(seed) * 100 + 50 + i)
+        linear = render_behind_lashes(mi, scene, info, sensor_index=i, spp=spp, seed=render_seed(seed, "capture.background", i))
         write_exr(out / f"background_{cam.name}.exr", {"RGB": linear * scale})
-
-
-REPEAT_SEED = 7919  # render-seed offset of the second shots
 
 
 def write_repeats(mi, scene, views, *, spp, seed, scale, out, quiet=True):
@@ -77,7 +75,7 @@ def write_repeats(mi, scene, views, *, spp, seed, scale, out, quiet=True):
 
     t0 = time.time()
     for i, view in enumerate(views):
-        linear = np.asarray(mi.render(scene, sensor=i, spp=spp, seed=int(seed) * 100 + REPEAT_SEED + i),
+        linear = np.asarray(mi.render(scene, sensor=i, spp=spp, seed=render_seed(seed, "capture.repeat", i)),
                             dtype=np.float32)
         write_exr(out / "views" / f"{view.name}.repeat.exr", {"RGB": linear * scale})
         view.repeat_file = f"views/{view.name}.repeat.exr"
@@ -88,7 +86,7 @@ def write_repeats(mi, scene, views, *, spp, seed, scale, out, quiet=True):
         print(file=sys.stderr)
 
 
-def run_capture(out_dir, *, seed=0, resolution=None, spp=64, lash_model="hair", rig="capture12", eye=None,
+def run_capture(out_dir, *, seed=0, resolution=None, spp=16, lash_model="hair", rig="capture12", eye=None,
                 params=None, views=None, backgrounds=False, repeats=False, quiet=False):
     from lashgen.eye.loading import export_registered, write_eye_mesh
     from lashgen.model import Strands, write_strands
@@ -112,7 +110,8 @@ def run_capture(out_dir, *, seed=0, resolution=None, spp=64, lash_model="hair", 
     view_rows, scale = [], None
     t0 = time.time()
     for i, cam in enumerate(cams):
-        linear = np.asarray(mi.render(scene, sensor=i, spp=spp, seed=int(seed) * 100 + i), dtype=np.float32)
+        linear = np.asarray(mi.render(scene, sensor=i, spp=spp, seed=render_seed(seed, "capture.photo", i)),
+                            dtype=np.float32)
         if scale is None:  # one exposure for the whole rig, set on the first view
             scale = auto_exposure(linear)
         img = linear * scale

@@ -60,7 +60,10 @@ def _cuda_works(mi):
 
 
 def mitsuba(variant=None):
-    """The mitsuba module with a variant set (first call decides; later calls check).
+    """The mitsuba module with a variant set. The first call decides; later calls check:
+    'auto' (or None) and the chosen variant return the module, any other variant raises
+    LashgenError, since scenes and arrays of one variant cannot be used with another (a
+    process picks its variant once, with LASHGEN_VARIANT or the CLI's --variant).
 
     variant : None (LASHGEN_VARIANT or 'auto'), or one of VARIANTS
     """
@@ -68,7 +71,10 @@ def mitsuba(variant=None):
     variant = variant or os.environ.get("LASHGEN_VARIANT", "auto")
     if variant not in VARIANTS:
         raise LashgenError(f"variant: {variant!r} is not one of {', '.join(VARIANTS)}")
-    if _chosen is not None and variant in ("auto", _chosen):
+    if _chosen is not None:
+        if variant not in ("auto", _chosen):
+            raise LashgenError(f"variant: {variant} asked for, but this process already renders with {_chosen} "
+                               f"(a process uses one Mitsuba variant: set LASHGEN_VARIANT or --variant once)")
         import mitsuba as mi
 
         return mi

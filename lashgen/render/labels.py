@@ -17,6 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from lashgen.seeds import render_seed
+
 
 @dataclass
 class Labels:
@@ -32,7 +34,7 @@ def shape_id(mi, shape):
     return int(np.asarray(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(shape)))[0])
 
 
-def _cast(mi, scene, sensor, camera, info, pixels, k, seed, stream):
+def _cast(mi, scene, sensor, camera, info, pixels, k, seed, pass_index, chunk_index):
     """Cast k*k stratified rays (random lens points) through each pixel of ``pixels``
     (flat indices, numpy). Returns per pixel: lash hits, the nearest view-axis depth (inf
     where nothing was hit) (numpy float arrays), and per ray (numpy): the lash id hit
@@ -48,7 +50,8 @@ def _cast(mi, scene, sensor, camera, info, pixels, k, seed, stream):
     local = idx // k2
     sub = idx % k2
     pix = dr.gather(mi.UInt32, mi.UInt32(pixels.astype(np.uint32)), local)
-    init = ((int(seed) * 1000003 + stream) & 0xFFFFFFFF) << 32  # a distinct stream per (seed, pass)
+    # a distinct PCG32 stream per (seed, pass, chunk): the named stream's 32-bit seed in the high word
+    init = render_seed(seed, "render.label_chunk", pass_index, chunk_index) << 32
     rng = mi.PCG32(size=n * k2, initstate=mi.UInt64(idx) + mi.UInt64(init))
     x = (mi.Float(pix % w) + (mi.Float(sub % k) + rng.next_float32()) / k) / w
     y = (mi.Float(pix // w) + (mi.Float(sub // k) + rng.next_float32()) / k) / h
@@ -100,7 +103,7 @@ def label_pass(mi, scene, info, camera, *, sensor_index=0, subsamples=16, seed=0
     all_px = np.arange(n_px)
     for c0 in range(0, n_px, chunk):
         px = all_px[c0:c0 + chunk]
-        coarse_hits[px], nearest[px], _ = _cast(mi, scene, sensor, camera, info, px, 2, seed, c0)
+        coarse_hits[px], nearest[px], _ = _cast(mi, scene, sensor, camera, info, px, 2, seed, 0, c0)
     near = cv2.dilate((coarse_hits > 0).reshape(h, w).astype(np.uint8), np.ones((5, 5), np.uint8)).ravel() > 0
     fine_px = np.nonzero(near)[0]
     k = int(np.ceil(np.sqrt(subsamples)))
@@ -109,7 +112,7 @@ def label_pass(mi, scene, info, camera, *, sensor_index=0, subsamples=16, seed=0
     per_chunk = max(1, chunk // (k * k))
     for c0 in range(0, len(fine_px), per_chunk):
         px = fine_px[c0:c0 + per_chunk]
-        hits, near_d, lash = _cast(mi, scene, sensor, camera, info, px, k, seed, 7919 + c0)
+        hits, near_d, lash = _cast(mi, scene, sensor, camera, info, px, k, seed, 1, c0)
         alpha[px] = hits / (k * k)
         nearest[px] = np.minimum(nearest[px], near_d)
         where, lid = _majority(np.repeat(px, k * k), lash, info.lash_count)

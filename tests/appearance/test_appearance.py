@@ -24,7 +24,7 @@ def capture(tmp_path_factory):
 def test_fit_writes_the_same_lashes_with_radius_and_colour(capture, tmp_path):
     out = tmp_path / "fit.json"
     assert main(["fit-appearance", str(capture), "--out", str(out), "--iterations", "3", "--spp", "4",
-                 "--edge-samples", "20", "--quiet"]) == 0
+                 "--edge-samples", "20", "--pixel-fraction", "1", "--quiet"]) == 0
     geo, fit = read_strands(capture / "strands.json"), read_strands(out)
     assert len(fit) == len(geo)
     for a, b in zip(geo.lashes[:20], fit.lashes[:20]):
@@ -68,6 +68,73 @@ def test_hair_model_and_true_backgrounds(capture, tmp_path):
     s.pheomelanin_ratio = None
     free = fit_appearance(capture, settings=s, quiet=True).melanin
     assert not np.allclose(free[..., 1], 0.1 * free[..., 0])
+
+
+def test_the_fit_object_steps_evaluates_and_leaves_no_temporary_folders(capture, tmp_path, monkeypatch):
+    """AppearanceFit's named steps: each step is one iteration that moves the state and
+    lowers the loss on the photos; evaluate/report score the state; nothing stays on disk."""
+    import tempfile
+
+    from lashgen.appearance.fit import AppearanceFit, AppearanceSettings
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    s = AppearanceSettings(iterations=4, spp=4, edge_samples=20, pixel_fraction=1.0, shadow_updates=1)
+    with AppearanceFit(capture, None, s) as fit:
+        start = fit.state.radius.copy()
+        rows = [fit.step() for _ in range(s.iterations)]
+        assert fit.state.iteration == 4 and [r["iteration"] for r in rows] == [0, 1, 2, 3]
+        assert not np.allclose(fit.state.radius, start)  # the radii moved from the paper's 0.02 mm
+        assert fit.shadow_updates_done == 1
+        assert rows[-1]["loss"] < rows[0]["loss"]
+        views = fit.evaluate()
+        rep = fit.report()
+        res = fit.result()
+    assert [v["name"] for v in views] == ["cam05", "cam06"]
+    assert rep["history"] == rows and rep["loss"] > 0 and np.isfinite(rep["loss_over_floor"])
+    assert res.albedo.shape == (res.radius.shape[0], 6, 3)
+    assert (res.radius >= s.radius_bounds[0]).all() and (res.radius <= s.radius_bounds[1]).all()
+    assert not [p.name for p in tmp_path.iterdir() if p.name.startswith("lashgen-")]
+
+
+def test_the_fit_renders_the_captures_recorded_look(capture, tmp_path):
+    """The hair BSDF's roughness comes from capture.json's look, not from copied constants;
+    a capture written before look was recorded gets Look()'s defaults."""
+    from lashgen.appearance.fit import AppearanceFit, AppearanceSettings
+    from lashgen.render.scene import Look
+
+    def rough(d, cap):
+        cap["look"]["lash_longitudinal_roughness"] = 0.41
+    s = AppearanceSettings(model="hair", iterations=0, spp=2, views=["cam05"], shadows=False)
+    fit = AppearanceFit(broken(capture, tmp_path / "a", rough), None, s)
+    assert fit.scene.look.lash_longitudinal_roughness == 0.41 and fit.scene.look.lash_model == "hair"
+    assert fit.scene.params["lashes.bsdf.longitudinal_roughness"] == pytest.approx(0.41)  # what Mitsuba renders
+
+    def old(d, cap):
+        del cap["look"]
+    fit = AppearanceFit(broken(capture, tmp_path / "b", old), None, s)
+    assert fit.scene.look == Look(lash_model="hair")
+
+    def unknown(d, cap):
+        cap["look"]["lash_sheen"] = 1.0
+    with pytest.raises(LashgenError, match=r"capture.json: look: unknown field\(s\) lash_sheen"):
+        AppearanceFit(broken(capture, tmp_path / "c", unknown), None, s)
+
+
+def test_cli_defaults_are_the_settings_defaults():
+    """The fit-appearance help states the defaults the docs measured; they are the
+    AppearanceSettings the command runs with when no option is given."""
+    import re
+
+    from lashgen.appearance.fit import AppearanceSettings
+    from lashgen.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if a.dest == "command").choices["fit-appearance"]
+    d = AppearanceSettings()
+    for action in sub._actions:
+        field = action.dest
+        if field in ("iterations", "spp", "edge_samples", "pixel_fraction", "shadow_updates"):
+            assert action.default is None  # not given: the settings' own default
+            assert float(re.search(r"default ([0-9.]+)", action.help).group(1)) == getattr(d, field)
 
 
 def broken(capture, tmp_path, edit):

@@ -39,60 +39,48 @@ def test_gradient_maps_are_the_adjoints_of_the_forward_maps(fit_lashes):
 
 @pytest.fixture(scope="module")
 def fd_setup(tmp_path_factory):
-    """Twenty lashes of a capture seen by one close, strongly defocused thin-lens camera."""
+    """Twenty lashes of a capture seen by one close, strongly defocused thin-lens camera,
+    through the fit's own scene and view (AppearanceFit), on a flat grey background."""
     from lashgen.capture.run import run_capture
-    from lashgen.appearance import fit as A
-    from lashgen.appearance.inpaint import lash_mask
-    from lashgen.appearance.render_fit import SparseView
+    from lashgen.appearance.fit import AppearanceFit, AppearanceSettings
     from lashgen.capture import Capture
     from lashgen.model import read_strands
-    from lashgen.render.backend import mitsuba
+    from lashgen.model.strands import Strands
 
-    mi = mitsuba()
     cap = tmp_path_factory.mktemp("cap")
     run_capture(cap, seed=4, resolution=(240, 180), spp=4, lash_model="diffuse", views=["cam05"], quiet=True)
     capj = Capture.read(cap)
     views = capj.load_views()
     cam = views[0].camera
     cam.aperture_radius = 12.0  # a few pixels of defocus blur across the lashes' depth range
-    pts = A.strand_points(read_strands(cap / "strands.json"), "strands")[::10][:20]
-    lashes = FitLashes(pts)
-    s = A.AppearanceSettings(model="diffuse")
-    r = np.full((lashes.n, 6), 0.03)
-    col = np.full((1, lashes.n, 6, 3), 0.08)
-    scene, info, key = A._build_fit_scene(mi, cap, capj, views, lashes, r, col, s)
-    params = mi.traverse(scene)
-    near = lash_mask(cam, pts, radius_mm=0.08, extra_px=3) > 0
-    ys, xs = np.nonzero(near)
-    bg = np.full((cam.height, cam.width, 3), 0.3, np.float32)
-    view = SparseView(mi, scene, 0, cam, np.stack([xs, ys], 1), np.zeros((len(xs), 3)), bg,
-                      exposure=capj.exposure_scale, info=info)
-
-    def set_state(radius, colour):
-        params["lashes.control_points"] = mi.Float(np.ravel(A._with_sentinel(lashes.control_points(radius), info))
-                                                   .astype(np.float32))
-        from lashgen.appearance.render_fit import texture_tensor
-        params[key] = texture_tensor(mi, A._rows(lashes, colour, "diffuse", 0, info))
-        params.update()
-
-    set_state(r * 1.3, col * 0.6)  # the 'photo': thicker, darker lashes
+    strands = read_strands(cap / "strands.json")
+    some = Strands(strands.lashes[::10][:20])
+    r = np.full((len(some.lashes), 6), 0.03)
+    col = np.full((1, len(some.lashes), 6, 3), 0.08)
+    # photo_indirect: the light from the eye read off the background, as SparseView's default
+    s = AppearanceSettings(model="diffuse", shadows=False, photo_indirect=True)
+    fit = AppearanceFit(capj, some, s, views=views, initial=(r, col[0]))
+    view, lashes, scene = fit.fit_views[0], fit.lashes, fit.scene
+    view.set_background(np.full((cam.height, cam.width, 3), 0.3, np.float32))
+    scene.set_state(r * 1.3, col * 0.6)  # the 'photo': thicker, darker lashes
     view.photo = view.render(spp=32, seed=1)
-    blur = cam.blur_radius_px(cam.project(pts)[1])
-    return mi, params, key, view, lashes, r, col, set_state, blur
+    blur = cam.blur_radius_px(cam.project(lashes.points)[1])
+    return scene, view, lashes, r, col, blur
 
 
 def test_radius_and_colour_gradients_match_finite_differences_under_depth_of_field(fd_setup):
     import drjit as dr
 
-    mi, params, key, view, lashes, r, col, set_state, blur = fd_setup
+    scene, view, lashes, r, col, blur = fd_setup
+    params, key = scene.params, scene.texture_key
     assert np.percentile(blur, 90) > 2.0  # the check runs under real defocus
     n = 3 * len(view.pixels)
 
     def loss(radius, colour):  # the same samples for every evaluation: correlated differences
-        set_state(radius, colour)
+        scene.set_state(radius, colour)
         return np.abs(view.render(spp=128, seed=5) - view.photo).sum() / n
 
-    set_state(r, col)
+    scene.set_state(r, col)
     dr.enable_grad(params[key])
     params.update()
     adj = np.zeros((view.camera.height, view.camera.width, 3))
@@ -102,8 +90,7 @@ def test_radius_and_colour_gradients_match_finite_differences_under_depth_of_fie
         adj[view.pixels[idx, 1], view.pixels[idx, 0]] = g
         return g
 
-    view.render(spp=128, seed=5, adjoint=adjoint, decorrelate=False,
-                refresh=lambda: (params.set_dirty(key), params.update()))
+    view.render(spp=128, seed=5, adjoint=adjoint, decorrelate=False, refresh=scene.refresh)
     g_tex = np.asarray(dr.grad(params[key])).sum(axis=1)
     dr.disable_grad(params[key])
     params.update()
@@ -131,7 +118,10 @@ def test_light_from_the_eye_is_read_off_the_background_where_the_view_sees_it(fd
     from lashgen.appearance.render_fit import SparseView
     from lashgen.render.behind import step_past_lashes
 
-    mi, params, key, view, lashes, *_ = fd_setup
+    from lashgen.render.backend import mitsuba
+
+    mi = mitsuba()
+    _, view, lashes, *_ = fd_setup
     cam = view.camera
     ramp = np.zeros((cam.height, cam.width, 3), np.float32)
     ramp[..., 0] = np.arange(cam.width)[None] / cam.width
@@ -147,7 +137,7 @@ def test_light_from_the_eye_is_read_off_the_background_where_the_view_sees_it(fd
     o = np.broadcast_to(cam.origin, d.shape)
     ray = mi.Ray3f(mi.Point3f(*[mi.Float(o[:, i].astype(np.float32)) for i in range(3)]),
                    mi.Vector3f(*[mi.Float(d[:, i].astype(np.float32)) for i in range(3)]))
-    ray = step_past_lashes(mi, v.scene, ray, v._lash_id)
+    ray = step_past_lashes(mi, v.scene, ray, v.lash_id)
     si = v.scene.ray_intersect(ray)
     used, radiance = v._photo_radiance(si, mi.Bool(True))
     hit, used = np.asarray(si.is_valid()), np.asarray(used)

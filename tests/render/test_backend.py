@@ -19,3 +19,16 @@ def test_importing_lashgen_does_not_import_mitsuba():
             "print('mitsuba' in sys.modules or 'drjit' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"
+
+
+def test_a_conflicting_variant_is_refused_not_switched(mi):
+    import pytest
+
+    from lashgen.errors import LashgenError
+
+    chosen = backend.variant()
+    other = "scalar_rgb" if chosen != "scalar_rgb" else "llvm_ad_rgb"
+    assert backend.mitsuba() is mi and backend.mitsuba(chosen) is mi and backend.mitsuba("auto") is mi
+    with pytest.raises(LashgenError, match=f"variant: {other} asked for, but this process already renders with {chosen}"):
+        backend.mitsuba(other)
+    assert backend.variant() == chosen and mi.variant() == chosen  # nothing switched
