@@ -107,7 +107,7 @@ def test_the_fit_renders_the_captures_recorded_look(capture, tmp_path):
     s = AppearanceSettings(model="hair", iterations=0, spp=2, views=["cam05"], shadows=False)
     fit = AppearanceFit(broken(capture, tmp_path / "a", rough), None, s)
     assert fit.scene.look.lash_longitudinal_roughness == 0.41 and fit.scene.look.lash_model == "hair"
-    assert fit.scene.params["lashes.bsdf.longitudinal_roughness"] == pytest.approx(0.41)  # what Mitsuba renders
+    assert float(fit.scene.params["lashes.bsdf.longitudinal_roughness"][0]) == pytest.approx(0.41)  # what Mitsuba renders
 
     def old(d, cap):
         del cap["look"]
