@@ -131,6 +131,8 @@ class SparseView:
         self.background_full = np.asarray(background, dtype=np.float32)  # (h, w, 3)
         self.exposure = float(exposure)
         self.info = info
+        # the continuation after the first (lash) vertex, which _lash_radiance shades itself:
+        # one bounce less, so a path is at most max_depth long as in Mitsuba's own path tracer
         self.cont = mi.load_dict({"type": "path", "max_depth": max(1, max_depth - 1)})
         self.ctx = mi.BSDFContext()
         h, w = self.background_full.shape[:2]
