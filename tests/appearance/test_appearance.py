@@ -36,8 +36,7 @@ def test_fit_writes_the_same_lashes_with_radius_and_colour(capture, tmp_path):
     assert report["model"] == "diffuse" and len(report["views"]) == 2
     for v in report["views"]:
         assert {"name", "loss", "noise_floor", "pixels", "blur_px_median", "lash_width_px_median"} <= set(v)
-    assert len(report["history"]) == 3
-    assert report["history"][-1]["loss"] < report["history"][0]["loss"]  # it fits
+    assert len(report["history"]) == 3  # that it fits: test_the_fit_object_steps_... (same seeds before and after)
 
 
 def test_second_shots_give_the_photos_noise_floor(capture):
@@ -81,14 +80,16 @@ def test_the_fit_object_steps_evaluates_and_leaves_no_temporary_folders(capture,
     s = AppearanceSettings(iterations=4, spp=4, edge_samples=20, pixel_fraction=1.0, shadow_updates=1)
     with AppearanceFit(capture, None, s) as fit:
         start = fit.state.radius.copy()
+        fit.evaluate()
+        loss_at_start = fit.report()["loss"]
         rows = [fit.step() for _ in range(s.iterations)]
         assert fit.state.iteration == 4 and [r["iteration"] for r in rows] == [0, 1, 2, 3]
         assert not np.allclose(fit.state.radius, start)  # the radii moved from the paper's 0.02 mm
-        assert fit.shadow_updates_done == 1
-        assert rows[-1]["loss"] < rows[0]["loss"]
-        views = fit.evaluate()
+        assert fit.shadow_updates_done == 2  # before the start's evaluation and at iteration 0
+        views = fit.evaluate()  # the same render seeds as at the start: the noise cancels
         rep = fit.report()
         res = fit.result()
+    assert rep["loss"] < loss_at_start  # it fits the photos
     assert [v["name"] for v in views] == ["cam05", "cam06"]
     assert rep["history"] == rows and rep["loss"] > 0 and np.isfinite(rep["loss_over_floor"])
     assert res.albedo.shape == (res.radius.shape[0], 6, 3)

@@ -40,9 +40,11 @@ def test_gradient_maps_are_the_adjoints_of_the_forward_maps(fit_lashes):
 @pytest.fixture(scope="module")
 def fd_setup(tmp_path_factory):
     """Twenty lashes of a capture seen by one close, strongly defocused thin-lens camera,
-    through the fit's own scene and view (AppearanceFit), on a flat grey background."""
+    through the fit's own scene (AppearanceFit's FitScene), on a flat grey background."""
     from lashgen.capture.run import run_capture
     from lashgen.appearance.fit import AppearanceFit, AppearanceSettings
+    from lashgen.appearance.inpaint import lash_mask
+    from lashgen.appearance.render_fit import SparseView
     from lashgen.capture import Capture
     from lashgen.model import read_strands
     from lashgen.model.strands import Strands
@@ -57,11 +59,16 @@ def fd_setup(tmp_path_factory):
     some = Strands(strands.lashes[::10][:20])
     r = np.full((len(some.lashes), 6), 0.03)
     col = np.full((1, len(some.lashes), 6, 3), 0.08)
-    # photo_indirect: the light from the eye read off the background, as SparseView's default
-    s = AppearanceSettings(model="diffuse", shadows=False, photo_indirect=True)
-    fit = AppearanceFit(capj, some, s, views=views, initial=(r, col[0]))
-    view, lashes, scene = fit.fit_views[0], fit.lashes, fit.scene
-    view.set_background(np.full((cam.height, cam.width, 3), 0.3, np.float32))
+    fit = AppearanceFit(capj, some, AppearanceSettings(model="diffuse", shadows=False), views=views,
+                        initial=(r, col[0]))
+    lashes, scene = fit.lashes, fit.scene
+    # every pixel the blurred lashes reach: 3 px beyond the largest radius (the fit's own mask,
+    # 2 px, cuts into this camera's 12 mm-aperture blur; the edge gradient then measured
+    # 1.05-1.06x the differences, against 0.99-1.00x with these pixels)
+    ys, xs = np.nonzero(lash_mask(cam, lashes.points, radius_mm=0.08, extra_px=3) > 0)
+    view = SparseView(fit.mi, scene.scene, 0, cam, np.stack([xs, ys], 1), np.zeros((len(xs), 3)),
+                      np.full((cam.height, cam.width, 3), 0.3, np.float32), exposure=capj.exposure_scale,
+                      info=scene.info)
     scene.set_state(r * 1.3, col * 0.6)  # the 'photo': thicker, darker lashes
     view.photo = view.render(spp=32, seed=1)
     blur = cam.blur_radius_px(cam.project(lashes.points)[1])
