@@ -14,7 +14,8 @@ integer seeds Mitsuba's samplers take.
 
 Stream ids are grouped by package (hundreds) so that packages add streams without renumbering
 each other's. Streams that existed before this module keep their old ids (capture's 12-14,
-the appearance fit's 5 and 17) so that a seed still draws the same individual and lashes.
+the appearance fit's 5 and 17, the model's per-lid variates 0 and 1) so that a seed still
+draws the same individual and lashes.
 """
 from __future__ import annotations
 
@@ -57,6 +58,14 @@ STREAMS: dict[str, Stream] = {
     "render.iris_texture": Stream(202, ("variant",), "procedural iris texture"),
     "render.conjunctiva_texture": Stream(203, ("variant",), "procedural conjunctiva texture"),
     "render.label_chunk": Stream(204, ("pass", "chunk"), "label pass rays: coarse (0) / fine (1)"),
+    # model/ (ids 0 and 1 kept from before: the per-lid variates were default_rng([seed, lid, chunk])
+    # with lid 0 upper, 1 lower, so a seed still gives every lash the same variates)
+    "model.upper_variates": Stream(0, ("chunk",), "uniform variates of the upper lashes, 128 per chunk"),
+    "model.lower_variates": Stream(1, ("chunk",), "uniform variates of the lower lashes, 128 per chunk"),
+    # synth/
+    "synth.sample": Stream(400, ("index",), "everything drawn about a sample: person, eye, look, camera, "
+                                            "lights, exposure, lash and render seeds"),
+    "synth.sensor_noise": Stream(401, ("index",), "a sample's sensor noise"),
     # synth/ 400-499, model/ 500-599, estimate/ 600-699, eye/ 700-799
 }
 

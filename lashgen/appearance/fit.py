@@ -26,11 +26,11 @@ import numpy as np
 
 from lashgen.errors import LashgenError
 from lashgen.model.lashset import LID_CODE
-from lashgen.model.params import LIDS
-from lashgen.model.profiles import N_CONTROL
+from lashgen.model.params import LASH_MODELS, LIDS
+from lashgen.model.prior import melanin_sigma_a
+from lashgen.model.profiles import N_CONTROL, hat_basis
 from lashgen.seeds import render_seed, stream
 
-MODELS = ("diffuse", "hair")
 POINTS = 16  # centre-line points per lash in the fit (15 curve segments)
 EVAL_PIXELS = 200_000  # pixels per view for the final residual and noise floor
 SHADOW_STRIDE = 2  # lash shadows are soft: their ratio is rendered on every 2nd pixel
@@ -108,8 +108,8 @@ class AppearanceSettings:
     colour_beta1: float | None = None
 
     def __post_init__(self):
-        if self.model not in MODELS:
-            raise LashgenError(f"--model: {self.model!r} is not one of {', '.join(MODELS)}")
+        if self.model not in LASH_MODELS:
+            raise LashgenError(f"--model: {self.model!r} is not one of {', '.join(LASH_MODELS)}")
         if self.photo_indirect is None:
             self.photo_indirect = self.model == "hair"
         if self.colour_beta1 is None:
@@ -247,11 +247,10 @@ class FitScene:
 
     def _rows(self, colour, view):
         """Texture rows of the fit's colour profiles (view's albedo, or melanin -> sigma_a)."""
-        from lashgen.appearance.render_fit import melanin_rows_to_sigma
-
         if self.model == "diffuse":
             return self.lashes.rows(colour[view])
-        return melanin_rows_to_sigma(self.lashes.rows(colour))
+        melanin = self.lashes.rows(colour)
+        return melanin_sigma_a(melanin[:, 0], melanin[:, 1])
 
     def set_radius(self, radius):
         """Radius profiles (n, 6) mm; takes effect at the next ``params.update()``."""
@@ -721,7 +720,6 @@ def lash_shadow_background(pixels, inpainted, hole, with_lashes, without_lashes,
 def write_result(result, strands_path, out_path, *, report_path=None):
     """The fitted strands (same lashes, same order) with radius and albedo / melanin per
     point from the profiles, and the per-view report beside it."""
-    from lashgen.appearance.render_fit import profile_matrix
     from lashgen.model import read_strands, write_strands
     from lashgen.model.strands import Strand, Strands
 
@@ -730,7 +728,7 @@ def write_result(result, strands_path, out_path, *, report_path=None):
     for i, s in enumerate(src.lashes):
         seg = np.linalg.norm(np.diff(s.points, axis=0), axis=1)
         t = np.concatenate([[0.0], np.cumsum(seg)]) / max(seg.sum(), 1e-12)
-        w = profile_matrix(t)
+        w = hat_basis(t)
         radius = w @ result.radius[i]
         albedo = w @ result.albedo[i] if result.albedo is not None else None
         melanin = w @ result.melanin[i] if result.melanin is not None else None

@@ -18,12 +18,12 @@ import tempfile
 import numpy as np
 
 from lashgen.errors import LashgenError
+from lashgen.model.params import LASH_MODELS
 from lashgen.model.prior import melanin_sigma_a
 from lashgen.render import textures
 from lashgen.render.curves import control_points, curve_file_text
 from lashgen.seeds import stream
 
-LASH_MODELS = ("hair", "diffuse")
 LASH_SAMPLES = 16  # centre-line points per lash -> 15 curve segments
 LASH_SHAPE_ID = "lashes"  # id of the curve shape holding every lash (and its parameters' prefix)
 TEXTURE_BANK = 6  # procedural skin / sclera / iris textures per kind, reused across samples
