@@ -8,7 +8,7 @@ from pathlib import Path
 from lashgen.errors import LashgenError
 from lashgen.fileio import pretty_json
 from lashgen.model.params import LASH_MODELS
-from lashgen.validate import count_option, integer_option, seed_option
+from lashgen.validate import count_option, integer_option, number_option, seed_option
 
 
 def _eye(args):
@@ -268,7 +268,7 @@ def build_parser():
     sp.add_argument("--out", required=True)
     sp.add_argument("--seed", type=seed_option, default=0)
     sp.add_argument("--resolution", help="WIDTHxHEIGHT (default 2048x1536: in-focus lashes ~4 px wide)")
-    sp.add_argument("--spp", type=int, default=16,
+    sp.add_argument("--spp", type=count_option, default=16,
                     help="samples per pixel (default 16, the captures docs/fit-appearance.md measured)")
     sp.add_argument("--lash-model", choices=LASH_MODELS, default="hair")
     sp.add_argument("--rig", default="capture12")
@@ -291,23 +291,23 @@ def build_parser():
     sp.add_argument("--model", choices=LASH_MODELS, default="diffuse",
                     help="diffuse: albedo per view, darkest views kept; hair: melanin of Mitsuba's hair BSDF")
     sp.add_argument("--views", nargs="*", help="view names to use (default: all)")
-    sp.add_argument("--views-per-iteration", type=int, default=0, help="views sampled per iteration (0: all)")
+    sp.add_argument("--views-per-iteration", type=integer_option(0), default=0, help="views sampled per iteration (0: all)")
     # defaults: AppearanceSettings', the settings docs/fit-appearance.md measured (accuracy and time)
-    sp.add_argument("--iterations", type=int, help="Adam iterations (default 30; more: better melanin, slower)")
-    sp.add_argument("--spp", type=int, help="samples per pixel per iteration (default 8)")
+    sp.add_argument("--iterations", type=integer_option(0), help="Adam iterations (default 30; more: better melanin, slower)")
+    sp.add_argument("--spp", type=count_option, help="samples per pixel per iteration (default 8)")
     sp.add_argument("--resolution", help="WIDTHxHEIGHT to fit at (default: the photos' own)")
-    sp.add_argument("--edge-samples", type=int, help="radius-gradient samples per lash segment (default 150)")
-    sp.add_argument("--pixel-fraction", type=float,
+    sp.add_argument("--edge-samples", type=count_option, help="radius-gradient samples per lash segment (default 150)")
+    sp.add_argument("--pixel-fraction", type=number_option(0.0, 1.0),
                     help="share of each view's lash pixels rendered per iteration (default 0.1; 1: all, slower)")
     sp.add_argument("--background", choices=["inpaint", "true"], default="inpaint",
                     help="inpaint the lashes out (default) or use truth/background_<view>.exr")
     sp.add_argument("--no-shadows", action="store_true",
                     help="do not darken inpainted backgrounds by the lashes' shadows (rendered on the eye mesh)")
-    sp.add_argument("--shadow-updates", type=int,
+    sp.add_argument("--shadow-updates", type=integer_option(0),
                     help="times the lash shadows are re-rendered from the current radii (default 2)")
     sp.add_argument("--pheomelanin-ratio", default="0.1",
                     help="hair model: pheomelanin held at this multiple of eumelanin (default 0.1), or 'free'")
-    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--seed", type=seed_option, default=0)
     sp.add_argument("--quiet", action="store_true")
     sp.set_defaults(func=cmd_fit_appearance)
 
