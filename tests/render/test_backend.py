@@ -42,3 +42,14 @@ def test_importing_lashgen_does_not_import_mitsuba(module):
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "[]", (module, r.stdout)
+
+
+def test_a_conflicting_variant_is_refused_not_switched(mi):
+    from lashgen.errors import LashgenError
+
+    chosen = backend.variant()
+    other = "scalar_rgb" if chosen != "scalar_rgb" else "llvm_ad_rgb"
+    assert backend.mitsuba() is mi and backend.mitsuba(chosen) is mi and backend.mitsuba("auto") is mi
+    with pytest.raises(LashgenError, match=f"variant: {other} asked for, but this process already renders with {chosen}"):
+        backend.mitsuba(other)
+    assert backend.variant() == chosen and mi.variant() == chosen  # nothing switched
