@@ -10,8 +10,8 @@ from lashgen.image import luminance
 from lashgen.model.prior import melanin_sigma_a
 from lashgen.render.curves import bspline_eval
 from lashgen.render.labels import label_pass
-from lashgen.render.scene import (LASH_SAMPLES, Look, build_scene, lash_segment_colours, light_dicts, sensor_dict,
-                                  write_lash_curves)
+from lashgen.render.scene import (LASH_SAMPLES, Look, build_scene, lash_curves, lash_segment_colours, light_dicts,
+                                  sensor_dict, sentinel_curve, write_lash_curves)
 
 
 def read_curves(path):
@@ -29,16 +29,17 @@ def test_look_rejects_unknown_models_and_iris_colours():
 
 def test_curve_file_holds_every_lash_and_a_sentinel_out_of_reach(lashes, eye, tmp_path):
     path = tmp_path / "lashes.txt"
-    segments = write_lash_curves(lashes, path, sentinel=eye.eyeball_center)
-    curves = read_curves(path)
+    curves = lash_curves(lashes, Look())
+    segments = write_lash_curves(curves, path, sentinel=sentinel_curve(eye.eyeball_center, LASH_SAMPLES + 2))
+    read = read_curves(path)
     assert segments == len(lashes) * (LASH_SAMPLES - 1)
-    assert len(curves) == len(lashes) + 1 and all(len(c) == LASH_SAMPLES + 2 for c in curves)
+    assert len(read) == len(lashes) + 1 and all(len(c) == LASH_SAMPLES + 2 for c in read)
     # the uniform cubic B-spline of each curve passes through the lash's centre line and radii
     pts, _ = lashes.curves(LASH_SAMPLES)
-    ev = bspline_eval(np.stack(curves[:-1]), np.linspace(0, 1, LASH_SAMPLES))
+    ev = bspline_eval(np.stack(read[:-1]), np.linspace(0, 1, LASH_SAMPLES))
     assert np.abs(ev[..., :3] - pts).max() < 1e-4 and np.abs(ev[..., 3] - lashes.radii(LASH_SAMPLES)).max() < 1e-6
     # the sentinel: a tiny curve at the eyeball centre, inside the opaque eyeball (mitsuba-notes.md)
-    sentinel = curves[-1]
+    sentinel = read[-1]
     assert np.abs(sentinel[:, :3] - eye.eyeball_center).max() < 0.02 and (sentinel[:, 3] <= 1e-4).all()
     assert np.linalg.norm(eye.eyeball_center - pts.reshape(-1, 3), axis=1).min() > eye.eyeball_radius
 
