@@ -55,8 +55,9 @@ def test_fitted_radius_and_albedo_match_the_truth(fitted):
     seen, radius_err, albedo_err = scores(cap, out)
     assert seen.sum() > 100
     # this capture (640x480, 2 views, 30 iterations at 4 spp, 216 lashes, all seen) measured
-    # radius error 8.9 % / 22.4 % and 10.5 % / 25.4 % (median / p90) in two runs (renders are
-    # not bit-reproducible, so runs differ), albedo error 0.019 median both times (absolute
+    # radius error 8.9 % / 22.4 %, 10.5 % / 25.4 % and (after the fit's rewrite) 10.1 % / 24.7 %
+    # (median / p90) in three runs (renders are not bit-reproducible, so runs differ), albedo
+    # error 0.019-0.020 median (absolute
     # linear RGB; the start, 0.02 mm and 0.1, is 26 % and 0.080 off): bounds ~1.25x the
     # worse run. docs/fit-appearance.md's targets (10 % / 25 %) hold at 1024x768 and above.
     assert np.median(radius_err) < 0.13 and np.percentile(radius_err, 90) < 0.32
