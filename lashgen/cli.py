@@ -297,8 +297,10 @@ def build_parser():
     sp.set_defaults(func=cmd_fit_appearance)
 
     from lashgen.estimate import commands as estimate_commands
+    from lashgen.segment import commands as segment_commands
 
     estimate_commands.register(sub, eye_help)
+    segment_commands.register(sub, eye_help)
     return p
 
 

@@ -1,0 +1,121 @@
+"""CLI sub-commands of the data export and the segmenter: export-dataset, train-segmenter,
+segment, eval-segmenter (``register(sub, eye_help)`` is called from lashgen.cli)."""
+
+import sys
+from pathlib import Path
+
+from lashgen.errors import LashgenError
+
+
+def cmd_export_dataset(args):
+    from lashgen.data.export import export_dataset
+
+    info = export_dataset(args.dir, args.out, format=args.format)
+    print(f"wrote {args.out} ({args.format}): " + ", ".join(f"{v} {k}" for k, v in info.items()), file=sys.stderr)
+    return 0
+
+
+def cmd_train_segmenter(args):
+    from lashgen.segment.train import TrainSettings, train
+
+    s = TrainSettings(data=args.data, out=args.out, epochs=args.epochs, size=args.size, batch=args.batch,
+                      lr=args.lr, device=args.device, seed=args.seed, limit=args.limit, max_minutes=args.max_minutes,
+                      threads=args.threads, quiet=args.quiet)
+    record, _ = train(s)
+    print(f"wrote {args.out} ({record['parameters']} parameters, {record['train_samples']} training samples, "
+          f"best held-out loss {record['best_held_out_loss']:.4f}, {record['minutes']:.1f} min)", file=sys.stderr)
+    return 0
+
+
+def _inputs(paths):
+    """(name, image path) pairs: image files as given; a capture folder gives its views."""
+    out = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            from lashgen.capture.format import Capture
+
+            cap = Capture.read(p)
+            for v in cap.views:
+                if not v.image_file:
+                    raise LashgenError(f"{cap.file}: view {v.name} has no sRGB image")
+                out.append((v.name, cap.path(v.image_file)))
+        elif p.is_file():
+            out.append((p.stem, p))
+        else:
+            raise LashgenError(f"{p}: no such image or capture folder")
+    names = [n for n, _ in out]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise LashgenError(f"two inputs would both write {dup[0]}.png")
+    return out
+
+
+def cmd_segment(args):
+    import numpy as np
+
+    from lashgen.image import write_png
+    from lashgen.segment.evaluate import read_rgb8
+    from lashgen.segment.infer import load_model, segment_image
+
+    load_model(args.model)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    items = _inputs(args.images)
+    for name, path in items:
+        alpha = segment_image(read_rgb8(path), model_path=args.model, max_side=args.max_side)
+        write_png(out / f"{name}.png", np.round(alpha * 65535).astype(np.uint16))
+    print(f"wrote {len(items)} alpha PNGs (16-bit) to {out}", file=sys.stderr)
+    return 0
+
+
+def cmd_eval_segmenter(args):
+    from lashgen.fileio import write_json
+    from lashgen.segment.evaluate import evaluate, format_table, model_predictor
+
+    results = evaluate(model_predictor(args.model, max_side=args.max_side), args.data, limit=args.limit)
+    print(format_table(results))
+    if args.json:
+        write_json(args.json, results)
+    return 0
+
+
+def register(sub, eye_help):
+    sp = sub.add_parser("export-dataset", help="write a synth folder as EyelashNet matting or COCO instances")
+    sp.add_argument("dir", help="lashgen synth dataset folder")
+    sp.add_argument("--format", required=True, choices=["eyelashnet", "coco"])
+    sp.add_argument("--out", required=True, help="output folder")
+    sp.set_defaults(func=cmd_export_dataset)
+
+    sp = sub.add_parser("train-segmenter", help="train the lash segmenter on synth folders, export ONNX "
+                                                "(needs pip install 'lashgen[train]')")
+    sp.add_argument("--data", action="append", required=True, help="synth folder (repeat for several)")
+    sp.add_argument("--out", required=True, help="ONNX file to write (a <out>.json training record goes beside it)")
+    sp.add_argument("--epochs", type=int, default=30)
+    sp.add_argument("--size", type=int, default=128, help="training crop side in px, multiple of 16 (default 128)")
+    sp.add_argument("--batch", type=int, default=8)
+    sp.add_argument("--lr", type=float, default=3e-3, help="peak learning rate (one-cycle)")
+    sp.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
+    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--limit", type=int, default=0, help="use the first N samples of each folder (0 = all)")
+    sp.add_argument("--max-minutes", type=float, default=0.0, help="stop after this many minutes (0 = no limit)")
+    sp.add_argument("--threads", type=int, default=0, help="torch CPU threads (0 = torch's default)")
+    sp.add_argument("--quiet", action="store_true", help="no progress bar")
+    sp.set_defaults(func=cmd_train_segmenter)
+
+    sp = sub.add_parser("segment", help="lash alpha of images or a capture's views with an ONNX segmenter "
+                                        "(16-bit PNGs named <view>.png, as reconstruct --masks DIR reads them)")
+    sp.add_argument("images", nargs="+", help="image files or capture folders")
+    sp.add_argument("--out", required=True)
+    sp.add_argument("--model", default=None, help="ONNX model (default: the one shipped with lashgen)")
+    sp.add_argument("--max-side", type=int, default=1024,
+                    help="process images scaled to this longer side (default 1024, the shipped model's scale)")
+    sp.set_defaults(func=cmd_segment)
+
+    sp = sub.add_parser("eval-segmenter", help="SAD, MSE, gradient, connectivity, IoU and F1 of a model on "
+                                               "synth folders")
+    sp.add_argument("model", help="ONNX model")
+    sp.add_argument("data", nargs="+", help="synth folders with truth mattes")
+    sp.add_argument("--limit", type=int, default=0, help="first N samples of each folder (0 = all)")
+    sp.add_argument("--max-side", type=int, default=1024)
+    sp.add_argument("--json", default=None, help="also write every score to this JSON file")
+    sp.set_defaults(func=cmd_eval_segmenter)

@@ -1,0 +1,229 @@
+"""``lashgen train-segmenter``: train the lash segmenter on synth folders, export ONNX.
+
+Loss: L1 on alpha + ``grad_weight`` x L1 on its finite-difference gradients (keeps thin
+structures sharp) + ``iou_weight`` x (1 - soft IoU) (lashes cover a few per cent of the
+pixels; without it an all-background answer is cheap). Augmentations: lashgen.segment.augment.
+A fraction of the samples is held out (never trained on); the checkpoint with the lowest
+held-out loss is the one exported. Needs PyTorch (``pip install 'lashgen[train]'``).
+"""
+
+from dataclasses import asdict, dataclass, field
+import copy
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from lashgen.errors import LashgenError
+from lashgen.fileio import write_json
+
+DEVICES = ("cpu", "cuda")
+
+
+@dataclass
+class TrainSettings:
+    data: list                      # synth folders
+    out: str                        # ONNX file to write
+    epochs: int = 30                # passes over the training samples
+    size: int = 128                 # training crop side, px (multiple of 16)
+    batch: int = 8
+    lr: float = 3e-3                # peak learning rate (one-cycle schedule)
+    grad_weight: float = 1.0
+    iou_weight: float = 0.5
+    val_fraction: float = 0.08      # held-out share of the samples (at least 2)
+    max_minutes: float = 0.0        # stop after this long (0 = no limit); the best checkpoint is kept
+    limit: int = 0                  # use only the first N samples of each folder (0 = all)
+    augment: bool = True
+    device: str = "cpu"
+    seed: int = 0
+    threads: int = 0                # torch CPU threads (0 = torch's default)
+    quiet: bool = False
+    widths: tuple = field(default=(8, 16, 32, 48, 64))
+
+    def __post_init__(self):
+        if not self.data:
+            raise LashgenError("--data: give at least one synth folder")
+        checks = [("epochs", self.epochs >= 1, ">= 1"), ("size", self.size >= 32 and self.size % 16 == 0,
+                  "a multiple of 16, >= 32"), ("batch", self.batch >= 1, ">= 1"), ("lr", 0 < self.lr <= 1, "in (0, 1]"),
+                  ("val_fraction", 0 < self.val_fraction < 0.5, "in (0, 0.5)"), ("limit", self.limit >= 0, ">= 0"),
+                  ("max_minutes", self.max_minutes >= 0, ">= 0"), ("device", self.device in DEVICES,
+                  f"one of {', '.join(DEVICES)}")]
+        for name, ok, allowed in checks:
+            if not ok:
+                raise LashgenError(f"--{name.replace('_', '-')}: {getattr(self, name)!r} must be {allowed}")
+
+
+def _torch():
+    try:
+        import torch
+    except ImportError:
+        raise LashgenError("training needs PyTorch: pip install 'lashgen[train]'") from None
+    return torch
+
+
+def loss_terms(pred, gt, valid=None, *, grad_weight=1.0, iou_weight=0.5):
+    """(total, dict of terms) for (n, 1, h, w) tensors; ``valid`` masks padded pixels."""
+    torch = _torch()
+    v = torch.ones_like(gt) if valid is None else valid
+    nv = v.sum().clamp_min(1.0)
+    l1 = (torch.abs(pred - gt) * v).sum() / nv
+    dxp, dxg = pred[..., :, 1:] - pred[..., :, :-1], gt[..., :, 1:] - gt[..., :, :-1]
+    dyp, dyg = pred[..., 1:, :] - pred[..., :-1, :], gt[..., 1:, :] - gt[..., :-1, :]
+    vx, vy = v[..., :, 1:] * v[..., :, :-1], v[..., 1:, :] * v[..., :-1, :]
+    grad = ((torch.abs(dxp - dxg) * vx).sum() + (torch.abs(dyp - dyg) * vy).sum()) / nv
+    inter = (torch.minimum(pred, gt) * v).sum()
+    union = (torch.maximum(pred, gt) * v).sum()
+    soft_iou = 1.0 - (inter + 1.0) / (union + 1.0)
+    total = l1 + grad_weight * grad + iou_weight * soft_iou
+    return total, {"l1": float(l1.detach()), "grad": float(grad.detach()), "soft_iou": float(soft_iou.detach())}
+
+
+class Bar:
+    """One-line progress bar on stderr: epoch, step, running loss, elapsed time."""
+
+    def __init__(self, *, quiet=False, stream=sys.stderr):
+        self.quiet, self.stream, self.t0, self.last = quiet, stream, time.time(), 0.0
+
+    def show(self, epoch, epochs, step, steps, loss, note="", *, force=False):
+        now = time.time()
+        if self.quiet or (not force and now - self.last < 0.5):
+            return
+        self.last = now
+        fill = int(20 * step / max(steps, 1))
+        el = time.strftime("%H:%M:%S", time.gmtime(now - self.t0))
+        self.stream.write(f"\repoch {epoch}/{epochs} [{'#' * fill}{'.' * (20 - fill)}] {step}/{steps} "
+                          f"loss {loss:.4f} {el} {note}".ljust(90)[:160])
+        self.stream.flush()
+
+    def end(self):
+        if not self.quiet:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def split_samples(n, fraction, rng):
+    """(train positions, held-out positions) of n samples."""
+    k = min(max(2, int(round(n * fraction))), n - 1)
+    perm = rng.permutation(n)
+    return np.sort(perm[k:]), np.sort(perm[:k])
+
+
+def _load_all(settings):
+    from lashgen.data.dataset import SynthDataset, open_dataset
+
+    items = []
+    for root in settings.data:
+        rows = open_dataset(root)
+        keep = list(range(len(rows) if not settings.limit else min(settings.limit, len(rows))))
+        ds = SynthDataset(root, fields=("image", "alpha"), tensors=False, indices=keep)
+        items += [ds.numpy(i) for i in range(len(ds))]
+    if len(items) < 3:
+        raise LashgenError(f"--data: {len(items)} samples; training needs at least 3")
+    return items
+
+
+def export_onnx(model, path, *, size=256):
+    """Write the model as ONNX (opset 13, dynamic height and width)."""
+    torch = _torch()
+    model = copy.deepcopy(model).cpu().eval()
+    dummy = torch.rand(1, 3, size, size)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".part")
+    torch.onnx.export(model, dummy, str(tmp), input_names=["image"], output_names=["alpha"], opset_version=13,
+                      dynamic_axes={"image": {2: "height", 3: "width"}, "alpha": {2: "height", 3: "width"}},
+                      dynamo=False)
+    tmp.replace(path)
+    return path
+
+
+def train(settings):
+    """Train, keep the best held-out checkpoint, export it to settings.out (ONNX) and write
+    a record beside it (<out>.json). Returns the record (dict)."""
+    torch = _torch()
+    from lashgen.segment.augment import augment, center_pad
+    from lashgen.segment.net import STRIDE, LashNet, n_params
+
+    s = settings
+    if s.device == "cuda" and not torch.cuda.is_available():
+        raise LashgenError("--device cuda: no CUDA device available to PyTorch")
+    if s.threads:
+        torch.set_num_threads(int(s.threads))
+    torch.manual_seed(s.seed)
+    t_start = time.time()
+    items = _load_all(s)
+    rng = np.random.default_rng([s.seed, 0])
+    tr, va = split_samples(len(items), s.val_fraction, rng)
+    dev = torch.device(s.device)
+    model = LashNet(s.widths).to(dev)
+    opt = torch.optim.AdamW(model.parameters(), lr=s.lr, weight_decay=1e-4)
+    steps_per_epoch = max(1, math.ceil(len(tr) / s.batch))
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=s.lr, total_steps=s.epochs * steps_per_epoch,
+                                                pct_start=0.15)
+
+    def batch_of(samples):
+        x = torch.from_numpy(np.stack([b["image"].transpose(2, 0, 1) for b in samples])).float().to(dev)
+        y = torch.from_numpy(np.stack([b["alpha"][None] for b in samples])).float().to(dev)
+        return x, y
+
+    val = [center_pad(items[i], multiple=STRIDE) for i in va]
+
+    def held_out_loss():
+        model.eval()
+        tot = 0.0
+        with torch.no_grad():
+            for b in val:
+                x, y = batch_of([b])
+                m = torch.from_numpy(b["valid"][None, None]).to(dev)
+                tot += float(loss_terms(model(x), y, m, grad_weight=s.grad_weight, iou_weight=s.iou_weight)[0])
+        model.train()
+        return tot / len(val)
+
+    bar = Bar(quiet=s.quiet)
+    history, step_losses = [], []
+    best, best_state, stopped = float("inf"), None, False
+    for epoch in range(1, s.epochs + 1):
+        order = np.random.default_rng([s.seed, 1, epoch]).permutation(tr)
+        run = []
+        for k in range(steps_per_epoch):
+            idx = order[k * s.batch:(k + 1) * s.batch]
+            brng = np.random.default_rng([s.seed, 2, epoch, k])
+            if s.augment:
+                samples = [augment(items[i], brng, size=s.size) for i in idx]
+            else:
+                samples = [center_pad(items[i], multiple=STRIDE) for i in idx]
+                hh = min(b["alpha"].shape[0] for b in samples)
+                ww = min(b["alpha"].shape[1] for b in samples)
+                samples = [{"image": b["image"][:hh, :ww], "alpha": b["alpha"][:hh, :ww]} for b in samples]
+            x, y = batch_of(samples)
+            loss, _ = loss_terms(model(x), y, grad_weight=s.grad_weight, iou_weight=s.iou_weight)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            sched.step()
+            run.append(float(loss))
+            step_losses.append(float(loss))
+            bar.show(epoch, s.epochs, k + 1, steps_per_epoch, float(np.mean(run[-20:])), f"best held-out {best:.4f}")
+            if s.max_minutes and time.time() - t_start > 60 * s.max_minutes:
+                stopped = True
+                break
+        vl = held_out_loss()
+        if vl < best:
+            best, best_state = vl, copy.deepcopy(model.state_dict())
+        history.append({"epoch": epoch, "train_loss": float(np.mean(run)), "held_out_loss": vl,
+                        "minutes": (time.time() - t_start) / 60})
+        bar.show(epoch, s.epochs, steps_per_epoch, steps_per_epoch, float(np.mean(run)),
+                 f"held-out {vl:.4f} best {best:.4f}", force=True)
+        if stopped:
+            break
+    bar.end()
+    model.load_state_dict(best_state)
+    export_onnx(model, s.out)
+    record = {"version": 1, "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(s).items()},
+              "parameters": n_params(model), "train_samples": int(len(tr)), "held_out_samples": int(len(va)),
+              "best_held_out_loss": best, "epochs_run": len(history), "stopped_by_time": stopped,
+              "minutes": (time.time() - t_start) / 60, "history": history, "step_losses": step_losses}
+    write_json(Path(s.out).with_suffix(".json"), record)
+    return record, model
