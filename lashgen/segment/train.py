@@ -203,8 +203,8 @@ def train(settings):
             loss.backward()
             opt.step()
             sched.step()
-            run.append(float(loss))
-            step_losses.append(float(loss))
+            run.append(float(loss.detach()))
+            step_losses.append(run[-1])
             bar.show(epoch, s.epochs, k + 1, steps_per_epoch, float(np.mean(run[-20:])), f"best held-out {best:.4f}")
             if s.max_minutes and time.time() - t_start > 60 * s.max_minutes:
                 stopped = True

@@ -1,0 +1,70 @@
+import numpy as np
+import pytest
+
+from lashgen.errors import LashgenError
+from lashgen.segment import infer
+
+
+@pytest.fixture(scope="module")
+def onnx_model(tmp_path_factory):
+    torch = pytest.importorskip("torch")
+    from lashgen.segment.net import LashNet
+    from lashgen.segment.train import export_onnx
+
+    torch.manual_seed(0)
+    model = LashNet((4, 8, 8, 8, 8)).eval()
+    with torch.no_grad():  # non-trivial batch-norm statistics
+        for m in model.modules():
+            if isinstance(m, torch.nn.BatchNorm2d):
+                m.running_mean.uniform_(-0.2, 0.2)
+                m.running_var.uniform_(0.5, 1.5)
+    path = export_onnx(model, tmp_path_factory.mktemp("m") / "m.onnx", size=64)
+    return path, model
+
+
+def test_opencv_matches_pytorch(onnx_model):
+    import torch
+
+    path, model = onnx_model
+    net = infer.load_model(path)
+    rng = np.random.default_rng(1)
+    for h, w in ((48, 64), (96, 160)):
+        x = rng.random((h, w, 3), dtype=np.float32)
+        with torch.no_grad():
+            ref = model(torch.from_numpy(x.transpose(2, 0, 1)[None].copy()))[0, 0].numpy()
+        np.testing.assert_allclose(infer.run_net(net, x), ref, atol=1e-4)
+
+
+def test_tiles_cover_large_images(onnx_model):
+    path, _ = onnx_model
+    net = infer.load_model(path)
+    x = np.random.default_rng(2).random((200, 300, 3), dtype=np.float32)
+    whole = infer.predict_tiled(net, x, tile=320)
+    tiled = infer.predict_tiled(net, x, tile=96)
+    assert whole.shape == tiled.shape == (200, 300)
+    # away from tile seams the tiles agree with one pass over the (padded) image
+    assert np.median(np.abs(whole - tiled)) < 0.02
+
+
+def test_segment_image_shape_and_range(onnx_model):
+    path, _ = onnx_model
+    img = (np.random.default_rng(3).random((150, 250, 3)) * 255).astype(np.uint8)
+    a = infer.segment_image(img, model_path=path, max_side=128, tile=96)
+    assert a.shape == (150, 250) and a.dtype == np.float32 and 0 <= a.min() and a.max() <= 1
+    with pytest.raises(LashgenError, match="uint8 RGB"):
+        infer.segment_image(img[..., 0], model_path=path)
+
+
+def test_a_model_file_that_is_not_one(tmp_path):
+    bad = tmp_path / "model.onnx"
+    bad.write_bytes(b"this is not an onnx file" * 10)
+    with pytest.raises(LashgenError, match="not an ONNX model") as e:
+        infer.load_model(bad)
+    assert "\n" not in str(e.value)
+    with pytest.raises(LashgenError, match="not found"):
+        infer.load_model(tmp_path / "missing.onnx")
+
+
+def test_shipped_model_path_is_a_path_or_none():
+    p = infer.shipped_model_path()
+    assert p is None or (p.is_file() and p.suffix == ".onnx")

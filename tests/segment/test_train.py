@@ -1,0 +1,58 @@
+import json
+
+import numpy as np
+import pytest
+
+from lashgen.errors import LashgenError
+
+torch = pytest.importorskip("torch")
+
+
+def test_tiny_training_run_lowers_the_loss_and_exports(fake_synth, tmp_path):
+    from lashgen.segment.train import TrainSettings, train
+
+    root = fake_synth(n=5)
+    out = tmp_path / "m.onnx"
+    s = TrainSettings(data=[str(root)], out=str(out), epochs=20, batch=4, size=32, lr=2e-2, augment=False,
+                      quiet=True, threads=1, widths=(8, 8, 8, 8, 8))
+    record, model = train(s)
+    losses = record["step_losses"]
+    assert len(losses) == 20
+    assert np.mean(losses[-3:]) < 0.8 * np.mean(losses[:3])
+    assert out.is_file() and out.stat().st_size > 1000
+    saved = json.loads(out.with_suffix(".json").read_text())
+    assert saved["train_samples"] + saved["held_out_samples"] == 5
+    assert saved["best_held_out_loss"] == min(h["held_out_loss"] for h in saved["history"])
+
+
+def test_augmented_batches_keep_shapes_and_ranges(fake_synth):
+    from lashgen.data import SynthDataset
+    from lashgen.segment.augment import augment
+
+    s = SynthDataset(fake_synth(n=1), tensors=False)[0]
+    for k in range(6):
+        a = augment(s, np.random.default_rng([3, k]), size=32)
+        assert a["image"].shape == (32, 32, 3) and a["alpha"].shape == (32, 32)
+        assert a["image"].dtype == np.float32 and 0 <= a["image"].min() and a["image"].max() <= 1
+        assert 0 <= a["alpha"].min() and a["alpha"].max() <= 1
+
+
+def test_loss_is_zero_for_a_perfect_prediction():
+    from lashgen.segment.train import loss_terms
+
+    gt = torch.rand(2, 1, 16, 16)
+    total, terms = loss_terms(gt.clone(), gt)
+    assert float(total) == pytest.approx(0.0, abs=1e-6)
+    worse, _ = loss_terms(torch.zeros_like(gt), gt)
+    assert float(worse) > 0.1
+
+
+def test_bad_settings_are_one_line_errors(tmp_path):
+    from lashgen.segment.train import TrainSettings
+
+    for kw, word in ((dict(size=100), "--size"), (dict(device="tpu"), "--device"), (dict(data=[]), "--data")):
+        args = dict(data=[str(tmp_path)], out=str(tmp_path / "m.onnx"))
+        args.update(kw)
+        with pytest.raises(LashgenError, match=word) as e:
+            TrainSettings(**args)
+        assert "\n" not in str(e.value)
