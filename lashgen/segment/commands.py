@@ -88,7 +88,7 @@ def register(sub, eye_help):
 
     sp = sub.add_parser("train-segmenter", help="train the lash segmenter on synth folders, export ONNX "
                                                 "(needs pip install 'lashgen[train]')")
-    sp.add_argument("--data", action="append", required=True, help="synth folder (repeat for several)")
+    sp.add_argument("--data", action="append", required=True, help="synth folder, or DIR:N for its first N samples (repeat for several)")
     sp.add_argument("--out", required=True, help="ONNX file to write (a <out>.json training record goes beside it)")
     sp.add_argument("--epochs", type=int, default=30)
     sp.add_argument("--size", type=int, default=128, help="training crop side in px, multiple of 16 (default 128)")

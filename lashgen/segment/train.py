@@ -24,7 +24,7 @@ DEVICES = ("cpu", "cuda")
 
 @dataclass
 class TrainSettings:
-    data: list                      # synth folders
+    data: list                      # synth folders, each "DIR" or "DIR:N" (its first N samples)
     out: str                        # ONNX file to write
     epochs: int = 30                # passes over the training samples
     size: int = 128                 # training crop side, px (multiple of 16)
@@ -110,13 +110,25 @@ def split_samples(n, fraction, rng):
     return np.sort(perm[k:]), np.sort(perm[:k])
 
 
+def data_entries(data, limit=0):
+    """[(folder, n or 0)] from --data entries ``DIR`` or ``DIR:N`` (the first N samples)."""
+    out = []
+    for entry in data:
+        path, n = str(entry), 0
+        head, sep, tail = path.rpartition(":")
+        if sep and tail.isdigit() and not Path(path).is_dir():
+            path, n = head, int(tail)
+        out.append((path, n or int(limit)))
+    return out
+
+
 def _load_all(settings):
     from lashgen.data.dataset import SynthDataset, open_dataset
 
     items = []
-    for root in settings.data:
+    for root, n in data_entries(settings.data, settings.limit):
         rows = open_dataset(root)
-        keep = list(range(len(rows) if not settings.limit else min(settings.limit, len(rows))))
+        keep = list(range(len(rows) if not n else min(n, len(rows))))
         ds = SynthDataset(root, fields=("image", "alpha"), tensors=False, indices=keep)
         items += [ds.numpy(i) for i in range(len(ds))]
     if len(items) < 3:
@@ -222,6 +234,7 @@ def train(settings):
     model.load_state_dict(best_state)
     export_onnx(model, s.out)
     record = {"version": 1, "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(s).items()},
+              "data": [{"folder": str(r), "samples": n} for r, n in data_entries(s.data, s.limit)],
               "parameters": n_params(model), "train_samples": int(len(tr)), "held_out_samples": int(len(va)),
               "best_held_out_loss": best, "epochs_run": len(history), "stopped_by_time": stopped,
               "minutes": (time.time() - t_start) / 60, "history": history, "step_losses": step_losses}
