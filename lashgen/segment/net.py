@@ -32,6 +32,7 @@ class LashNet(nn.Module):
                                   for i in range(4))
         self.up = nn.ModuleList(_block(w[i] + w[i + 1], w[i]) for i in range(4))
         self.head = nn.Conv2d(w[0], 1, 1)
+        nn.init.constant_(self.head.bias, -2.5)  # start near "no lash" (lashes cover a few % of pixels)
 
     def forward(self, x):
         x = (x - 0.45) / 0.25
