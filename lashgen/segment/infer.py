@@ -2,9 +2,9 @@
 
 ``segment_image(image)`` -> (h, w) float32 alpha in [0, 1]. The image is first scaled so
 that its longer side is at most ``max_side`` pixels (the scale the shipped model was trained
-for: 2048x1536 views are processed at 1024x768), cut into overlapping tiles of ``tile``
-pixels, each tile's prediction kept away from its borders, and the alpha scaled back to the
-input size.
+for: 2048x1536 views are processed at 1024x768), cut into overlapping tiles of at most
+``tile`` pixels a side (one tile for a 1024x768 working image), each tile's prediction
+kept away from its borders, and the alpha scaled back to the input size.
 """
 
 from importlib import resources
@@ -18,7 +18,7 @@ from lashgen.errors import LashgenError
 SHIPPED = "lashseg.onnx"
 STRIDE = 16
 MAX_SIDE = 1024
-TILE = 512
+TILE = 1024
 OVERLAP = 32
 
 
@@ -84,24 +84,25 @@ def _starts(n, tile, overlap):
 
 
 def predict_tiled(net, image, *, tile=TILE, overlap=OVERLAP, where="model"):
-    """Alpha of an (h, w, 3) float32 image of any size: reflect-padded to multiples of 16 and
-    at least one tile, tiles of ``tile`` px overlapping by 2 * ``overlap``; each pixel is
+    """Alpha of an (h, w, 3) float32 image of any size: reflect-padded to multiples of 16,
+    then tiles of at most ``tile`` px a side overlapping by 2 * ``overlap``; each pixel is
     taken from the tile in which it lies farthest from a (non-image) border."""
     if tile % STRIDE or tile < 2 * overlap + STRIDE:
         raise LashgenError(f"tile: {tile} must be a multiple of {STRIDE} and > 2 * overlap + {STRIDE}")
     h, w = image.shape[:2]
-    ph, pw = max(tile, h + (-h) % STRIDE), max(tile, w + (-w) % STRIDE)
+    ph, pw = h + (-h) % STRIDE, w + (-w) % STRIDE
+    th, tw = min(tile, ph), min(tile, pw)
     mode = "reflect" if min(h, w) > 1 else "edge"
     pad = np.pad(image, ((0, ph - h), (0, pw - w), (0, 0)), mode=mode)
     out = np.zeros((ph, pw), np.float32)
-    ys, xs = _starts(ph, tile, overlap), _starts(pw, tile, overlap)
+    ys, xs = _starts(ph, th, overlap), _starts(pw, tw, overlap)
     for iy, y0 in enumerate(ys):
         for ix, x0 in enumerate(xs):
-            a = run_net(net, pad[y0:y0 + tile, x0:x0 + tile], where=where)
+            a = run_net(net, pad[y0:y0 + th, x0:x0 + tw], where=where)
             # keep the centre part; the outer overlap only at the image border
-            top = 0 if iy == 0 else (ys[iy - 1] + tile + y0) // 2 - y0
-            left = 0 if ix == 0 else (xs[ix - 1] + tile + x0) // 2 - x0
-            out[y0 + top:y0 + tile, x0 + left:x0 + tile] = a[top:, left:]
+            top = 0 if iy == 0 else (ys[iy - 1] + th + y0) // 2 - y0
+            left = 0 if ix == 0 else (xs[ix - 1] + tw + x0) // 2 - x0
+            out[y0 + top:y0 + th, x0 + left:x0 + tw] = a[top:, left:]
     return out[:h, :w]
 
 
