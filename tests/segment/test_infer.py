@@ -68,3 +68,13 @@ def test_a_model_file_that_is_not_one(tmp_path):
 def test_shipped_model_path_is_a_path_or_none():
     p = infer.shipped_model_path()
     assert p is None or (p.is_file() and p.suffix == ".onnx")
+
+
+def test_the_shipped_model_runs():
+    p = infer.shipped_model_path()
+    if p is None:
+        pytest.skip("no model shipped in this install")
+    img = np.full((60, 80, 3), 200, np.uint8)
+    img[10:50, 38:41] = 30  # one dark lash-like stroke
+    a = infer.segment_image(img)
+    assert a.shape == (60, 80) and 0 <= a.min() and a.max() <= 1
