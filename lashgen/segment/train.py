@@ -33,7 +33,8 @@ class TrainSettings:
     grad_weight: float = 1.0
     iou_weight: float = 0.5
     val_fraction: float = 0.08      # held-out share of the samples (at least 2)
-    max_minutes: float = 0.0        # stop after this long (0 = no limit); the best checkpoint is kept
+    max_minutes: float = 0.0        # time budget (0 = none): the schedule follows whichever of steps
+                                    # and elapsed time is further along, and training ends with it
     limit: int = 0                  # use only the first N samples of each folder (0 = all)
     augment: bool = True
     device: str = "cpu"
@@ -61,6 +62,14 @@ def _torch():
     except ImportError:
         raise LashgenError("training needs PyTorch: pip install 'lashgen[train]'") from None
     return torch
+
+
+def one_cycle(frac, lr, *, warmup=0.15):
+    """Learning rate at a fraction ``frac`` of training: linear warm-up from lr / 25 over the
+    first ``warmup``, then a cosine down to ~0."""
+    if frac < warmup:
+        return lr * (0.04 + 0.96 * frac / warmup)
+    return lr * (0.002 + 0.998 * 0.5 * (1 + math.cos(math.pi * (frac - warmup) / (1 - warmup))))
 
 
 def loss_terms(pred, gt, valid=None, *, grad_weight=1.0, iou_weight=0.5):
@@ -172,8 +181,15 @@ def train(settings):
     model = LashNet(s.widths).to(dev)
     opt = torch.optim.AdamW(model.parameters(), lr=s.lr, weight_decay=1e-4)
     steps_per_epoch = max(1, math.ceil(len(tr) / s.batch))
-    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=s.lr, total_steps=s.epochs * steps_per_epoch,
-                                                pct_start=0.15)
+    total_steps = s.epochs * steps_per_epoch
+    t_train = time.time()  # the time budget counts from here (data loaded)
+
+    def progress(step):
+        """Fraction of training done: by steps, or by the time budget when that is further."""
+        frac = step / total_steps
+        if s.max_minutes:
+            frac = max(frac, (time.time() - t_train) / (60 * s.max_minutes))
+        return min(frac, 1.0)
 
     def batch_of(samples):
         x = torch.from_numpy(np.stack([b["image"].transpose(2, 0, 1) for b in samples])).float().to(dev)
@@ -210,15 +226,16 @@ def train(settings):
                 ww = min(b["alpha"].shape[1] for b in samples)
                 samples = [{"image": b["image"][:hh, :ww], "alpha": b["alpha"][:hh, :ww]} for b in samples]
             x, y = batch_of(samples)
+            for g in opt.param_groups:
+                g["lr"] = one_cycle(progress(len(step_losses)), s.lr)
             loss, _ = loss_terms(model(x), y, grad_weight=s.grad_weight, iou_weight=s.iou_weight)
             opt.zero_grad()
             loss.backward()
             opt.step()
-            sched.step()
             run.append(float(loss.detach()))
             step_losses.append(run[-1])
             bar.show(epoch, s.epochs, k + 1, steps_per_epoch, float(np.mean(run[-20:])), f"best held-out {best:.4f}")
-            if s.max_minutes and time.time() - t_start > 60 * s.max_minutes:
+            if s.max_minutes and progress(len(step_losses)) >= 1.0 and len(step_losses) < total_steps:
                 stopped = True
                 break
         vl = held_out_loss()
