@@ -11,10 +11,10 @@ SYNTH="$PY -m lashgen synth --width 256 --height 192 --spp 8 --workers 1 --quiet
 HERE=$(cd "$(dirname "$0")" && pwd)
 
 if [[ $STAGE == data || $STAGE == all ]]; then
-  # training data: 32 studio samples (default camera ranges, fov 11-15.5 deg) and 24 close-ups
+  # training data: 50 studio samples (default camera ranges, fov 11-15.5 deg) and 40 close-ups
   # (fov 2.5-6 deg: lashes several px wide, the scale of 2048x1536 rig views processed at 1024x768)
-  $SYNTH --n 32 --out $D/wide --seed 1000
-  $SYNTH --n 24 --out $D/zoom --seed 1001 --config $HERE/segmenter/zoom.json
+  $SYNTH --n 50 --out $D/wide --seed 1000
+  $SYNTH --n 40 --out $D/zoom --seed 1001 --config $HERE/segmenter/zoom.json
   # held-out: other seeds, another resolution, other lighting ranges, the capture12 rig's views
   $PY -m lashgen synth --n 12 --out $D/heldout_studio320 --width 320 --height 240 --spp 8 --seed 5000 --workers 1 --quiet
   $SYNTH --n 12 --out $D/heldout_light --seed 6000 --config $HERE/segmenter/heldout_lighting.json
@@ -29,11 +29,13 @@ if [[ $STAGE == train || $STAGE == all ]]; then
 fi
 
 if [[ $STAGE == curve ]]; then
-  # training-set size curve: the same number of optimiser steps on a quarter and a half of the data
+  # training-set size curve: the same 560 optimiser steps on 14, 28 and 90 samples (56: the train stage)
   $PY -m lashgen train-segmenter --data $D/wide:8 --data $D/zoom:6 --out $D/models/curve14.onnx \
-      --epochs 280 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --max-minutes 45 --quiet &
+      --epochs 280 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --quiet &
   $PY -m lashgen train-segmenter --data $D/wide:16 --data $D/zoom:12 --out $D/models/curve28.onnx \
-      --epochs 140 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --max-minutes 45 --quiet &
+      --epochs 140 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --quiet &
+  $PY -m lashgen train-segmenter --data $D/wide:50 --data $D/zoom:40 --out $D/models/curve90.onnx \
+      --epochs 51 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --quiet &
   wait
 fi
 
