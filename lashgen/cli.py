@@ -7,6 +7,7 @@ from pathlib import Path
 
 from lashgen.errors import LashgenError
 from lashgen.fileio import pretty_json
+from lashgen.model.params import LASH_MODELS
 from lashgen.validate import count_option, integer_option, seed_option
 
 
@@ -239,7 +240,7 @@ def build_parser():
     sp.add_argument("--spp", type=count_option, help="samples per pixel (default 64)")
     sp.add_argument("--workers", type=count_option, default=1, help="render processes (each gets cores / workers threads)")
     sp.add_argument("--config", help="JSON config with the randomisation ranges (see --print-config)")
-    sp.add_argument("--lash-model", choices=["hair", "diffuse"], help="lash appearance model (default hair)")
+    sp.add_argument("--lash-model", choices=LASH_MODELS, help="lash appearance model (default hair)")
     sp.add_argument("--exr", action="store_true", help="also write the linear RGB as EXR")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
     sp.add_argument("--print-config", action="store_true", help="print the default config and exit")
@@ -259,7 +260,7 @@ def build_parser():
     sp.add_argument("--width", type=count_option)
     sp.add_argument("--height", type=count_option)
     sp.add_argument("--spp", type=count_option)
-    sp.add_argument("--lash-model", choices=["hair", "diffuse"])
+    sp.add_argument("--lash-model", choices=LASH_MODELS)
     sp.add_argument("--exr", action="store_true")
     sp.set_defaults(func=cmd_render, config=None)
 
@@ -268,7 +269,7 @@ def build_parser():
     sp.add_argument("--seed", type=seed_option, default=0)
     sp.add_argument("--resolution", help="WIDTHxHEIGHT (default 2048x1536: in-focus lashes ~4 px wide)")
     sp.add_argument("--spp", type=int, default=64)
-    sp.add_argument("--lash-model", choices=["hair", "diffuse"], default="hair")
+    sp.add_argument("--lash-model", choices=LASH_MODELS, default="hair")
     sp.add_argument("--rig", default="capture12")
     sp.add_argument("--eye", help=eye_help + " (default: a random morphology from the seed)")
     sp.add_argument("--params", help="parameter file (default: a random person from the seed)")
@@ -286,7 +287,7 @@ def build_parser():
     sp.add_argument("--out", required=True, help="output strands file with radius and colour per point")
     sp.add_argument("--strands", help="lash geometry (default: CAPTURE/strands.json)")
     sp.add_argument("--report", help="per-view report (default: <out stem>.report.json)")
-    sp.add_argument("--model", choices=["diffuse", "hair"], default="diffuse",
+    sp.add_argument("--model", choices=LASH_MODELS, default="diffuse",
                     help="diffuse: albedo per view, darkest views kept; hair: melanin of Mitsuba's hair BSDF")
     sp.add_argument("--views", nargs="*", help="view names to use (default: all)")
     sp.add_argument("--views-per-iteration", type=int, default=0, help="views sampled per iteration (0: all)")
@@ -312,6 +313,9 @@ def build_parser():
     from lashgen.segment import commands as segment_commands
 
     estimate_commands.register(sub, eye_help)
+    from lashgen.edit import commands as edit_commands
+
+    edit_commands.register(sub, eye_help)
     segment_commands.register(sub, eye_help)
     return p
 

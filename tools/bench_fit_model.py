@@ -29,7 +29,7 @@ import numpy as np  # noqa: E402
 from scipy import stats  # noqa: E402
 
 from lashgen.eye import default_eye  # noqa: E402
-from lashgen.estimate.lashfit import THETA, closest_arc_length, fit_lashes, model_frames  # noqa: E402
+from lashgen.estimate.lashfit import THETA, arc_offsets, fit_lashes, model_frames  # noqa: E402
 from lashgen.estimate.prepare import prepare_strands  # noqa: E402
 from lashgen.estimate.setparams import (density_standard_errors, estimate_params, profile_standard_errors,  # noqa: E402
                                    smoothed_density)
@@ -53,19 +53,10 @@ UNIT = {"u": "mm along lid", "v": "mm", "length": "%", "curvature": "deg/mm", "y
 def curve_error(fit, lashes, length):
     """RMS distance (mm) of each true lash (its visible part) to its fitted arc."""
     pts, _ = arc_points(lashes, np.zeros(len(lashes)), length, 24)
-    roots, frames = np.empty((len(fit), 3)), np.empty((len(fit), 3, 3))
-    eye = default_eye()
-    for i, lid in enumerate(LIDS):
-        sel = fit.eyelid == i
-        roots[sel], frames[sel] = eye.implantation_area(lid).lookup(fit.u[sel], fit.v[sel])
+    roots, frames = default_eye().lookup(fit.eyelid, fit.u, fit.v)
     m = model_frames(frames, fit.yaw, fit.pitch, fit.roll)
-    q = np.matmul(pts - roots[:, None], m)
-    k = np.radians(fit.curvature)
-    s = closest_arc_length(q, k, fit.length)
-    from lashgen.estimate.lashfit import arc_yz
-
-    y, z = arc_yz(s, k[:, None])
-    d2 = q[..., 0] ** 2 + (q[..., 1] - y) ** 2 + (q[..., 2] - z) ** 2
+    off, _ = arc_offsets(np.matmul(pts - roots[:, None], m), np.radians(fit.curvature), fit.length)
+    d2 = off[..., 0] ** 2 + off[..., 1] ** 2 + off[..., 2] ** 2
     return np.sqrt(d2.mean(axis=1))
 
 
