@@ -110,7 +110,8 @@ def cmd_synth(args):
         raise LashgenError(f"--n: {args.n} must be >= 1")
     cfg = _synth_config(args)
     done, failed = run_synth(cfg, n=args.n, out_dir=args.out, seed=args.seed, workers=args.workers,
-                             quiet=args.quiet)
+                             quiet=args.quiet, backend=args.backend, address=args.address,
+                             cpus_per_worker=args.cpus_per_worker, gpus_per_worker=args.gpus_per_worker)
     print(f"{args.out}: {done} of {args.n} samples finished" + (f", {failed} failed (rerun to retry)" if failed
                                                                else ""), file=sys.stderr)
     return 0 if done == args.n else 1
@@ -225,7 +226,14 @@ def build_parser():
     sp.add_argument("--width", type=int, help="image width (default 640)")
     sp.add_argument("--height", type=int, help="image height (default 480)")
     sp.add_argument("--spp", type=int, help="samples per pixel (default 64)")
-    sp.add_argument("--workers", type=int, default=1, help="render processes (each gets cores / workers threads)")
+    sp.add_argument("--workers", type=int, help="render workers (local default 1, each with cores / workers threads; "
+                    "ray default: as many as the cluster's CPUs / --cpus-per-worker allow)")
+    sp.add_argument("--backend", choices=["local", "ray"], default="local",
+                    help="local processes, or Ray actors on a Ray cluster (pip install 'lashgen[ray]')")
+    sp.add_argument("--address", help="ray: cluster address (default: RAY_ADDRESS or a new local Ray; "
+                    "'auto': the cluster started on this machine by 'ray start')")
+    sp.add_argument("--cpus-per-worker", type=float, help="ray: CPUs each worker reserves and renders with (default 1)")
+    sp.add_argument("--gpus-per-worker", type=float, default=0.0, help="ray: GPUs each worker reserves (default 0)")
     sp.add_argument("--config", help="JSON config with the randomisation ranges (see --print-config)")
     sp.add_argument("--lash-model", choices=["hair", "diffuse"], help="lash appearance model (default hair)")
     sp.add_argument("--exr", action="store_true", help="also write the linear RGB as EXR")

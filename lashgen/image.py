@@ -4,6 +4,7 @@ mattes and ids); EXRs are linear float."""
 
 import os
 from pathlib import Path
+import tempfile
 
 import cv2
 import numpy as np
@@ -41,15 +42,23 @@ def to_png8(linear_rgb):
     return np.round(srgb_encode(linear_rgb) * 255.0).astype(np.uint8)
 
 
-def write_png(path, array):
-    """PNG (uint8 or uint16; RGB given as RGB), written atomically."""
+PNG_LEVEL = 1  # zlib level of every PNG (chosen by measurement: docs/performance.md)
+
+
+def encode_png(array, *, level=PNG_LEVEL):
+    """PNG bytes of a uint8 or uint16 array (RGB given as RGB)."""
     a = np.asarray(array)
     if a.ndim == 3:
         a = a[..., ::-1]  # OpenCV writes BGR
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(a))
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(a), [cv2.IMWRITE_PNG_COMPRESSION, int(level)])
     if not ok:
-        raise OSError(f"cannot encode PNG for {path}")
-    atomic_write_bytes(path, buf.tobytes())
+        raise OSError("cannot encode PNG")
+    return buf.tobytes()
+
+
+def write_png(path, array, *, level=PNG_LEVEL):
+    """PNG (uint8 or uint16; RGB given as RGB), written atomically."""
+    atomic_write_bytes(path, encode_png(array, level=level))
 
 
 def read_png(path):
@@ -59,23 +68,31 @@ def read_png(path):
     return a[..., ::-1] if a.ndim == 3 else a
 
 
-def write_exr(path, channels):
-    """EXR of float32 channels {name: (h, w) or 'RGB': (h, w, 3)}, written atomically."""
+EXR_COMPRESSION = {"zip": "ZIP_COMPRESSION", "pxr24": "PXR24_COMPRESSION", "piz": "PIZ_COMPRESSION",
+                   "zstd": "ZSTD_COMPRESSION", "none": "NO_COMPRESSION"}
+
+
+def encode_exr(channels, *, compression="zip", half=False):
+    """EXR bytes of channels {name: (h, w) or 'RGB': (h, w, 3)}: float32, or float16 when
+    ``half``; compression one of EXR_COMPRESSION (pxr24 rounds float32 to 24 bits)."""
     import OpenEXR
 
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.part")
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    chans = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in channels.items()}
+    header = {"compression": getattr(OpenEXR, EXR_COMPRESSION[compression]), "type": OpenEXR.scanlineimage}
+    dtype = np.float16 if half else np.float32
+    chans = {k: np.ascontiguousarray(v, dtype=dtype) for k, v in channels.items()}
+    fd, tmp = tempfile.mkstemp(prefix=".lashgen-", suffix=".exr.part")
+    os.close(fd)
     try:
         with OpenEXR.File(header, chans) as f:
-            f.write(str(tmp))
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
+            f.write(tmp)
+        return Path(tmp).read_bytes()
     finally:
-        if tmp.exists():
-            tmp.unlink()
+        os.unlink(tmp)
+
+
+def write_exr(path, channels, *, compression="zip", half=False):
+    """EXR of float channels (see encode_exr), written atomically."""
+    atomic_write_bytes(path, encode_exr(channels, compression=compression, half=half))
 
 
 def read_exr(path):

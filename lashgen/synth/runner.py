@@ -1,12 +1,23 @@
-"""``lashgen synth``: render n samples with isolated worker processes, resumably.
+"""``lashgen synth``: render n samples with isolated workers, resumably.
 
-The coordinator owns the manifest; workers (spawned processes, each with its own
-Mitsuba) render one sample at a time from (config, seed, index) and send back its row.
-A worker that dies (drjit's LLVM backend has been seen to segfault in long processes) is
-detected, replaced, and its sample retried; a sample whose render raises is reported and
-retried up to ``retries`` times. Killing the run at any moment and rerunning the same
-command finishes exactly the missing samples. Memory stays flat: the coordinator keeps
-only the set of finished indices, and workers are recycled every ``recycle`` samples.
+One driver loop (``run_synth``) and two worker pools: ``LocalPool`` (spawned processes on
+this machine) and ``lashgen.synth.ray_backend.RayPool`` (Ray actors anywhere in a Ray
+cluster). Workers render one sample at a time from (config, seed, index) and hand back
+its encoded files (``EncodedSample``); the driver alone writes files and appends the
+manifest row, so the dataset folder needs no shared file system and both pools give the
+same files, manifest, resume and ``lashgen verify`` behaviour.
+
+A worker that dies (drjit's LLVM backend has been seen to segfault in long processes; an
+OOM kill; a lost node) is detected, replaced, and its sample retried; a sample whose
+render raises is reported and retried up to ``retries`` times. A row is appended only
+after all of its files are written, so killing the run at any moment and rerunning the
+same command finishes exactly the missing samples. Memory stays flat: the driver keeps
+only the set of finished indices and one sample per worker in flight, and workers are
+recycled every ``recycle`` samples (Mitsuba grows over many scenes).
+
+A pool has ``slots`` (worker numbers), ``submit(slot, index)``, ``poll(timeout)`` ->
+events ``("done", slot, index, EncodedSample)`` / ``("error", slot, index, message)`` /
+``("died", slot, index, why)``, ``restart(slot)``, ``pid(slot)`` and ``close()``.
 """
 
 import json
@@ -15,6 +26,7 @@ import os
 import queue
 import shutil
 import sys
+import tempfile
 import time
 import traceback
 from pathlib import Path
@@ -24,12 +36,25 @@ from lashgen.fileio import write_json
 from lashgen.synth import manifest
 
 RUN_FILE = "synth.json"  # the run's settings, so a resume cannot silently change them
+BACKENDS = ("local", "ray")
 
 
-def _worker(config, seed, out_dir, tasks, results, threads):
+def render_index(config, seed, index, scratch):
+    """Draw and render sample ``index``: the unit of work of every worker (runs in the worker)."""
+    from lashgen.synth.sample import draw_spec, encode_sample
+
+    return encode_sample(draw_spec(config, seed, index), config, scratch=scratch)
+
+
+def error_message(e):
+    msg = f"{type(e).__name__}: {e}"
+    if os.environ.get("LASHGEN_DEBUG"):
+        msg += "\n" + traceback.format_exc()
+    return msg
+
+
+def _worker(config, seed, scratch, tasks, results, threads):
     os.environ["LASHGEN_THREADS"] = str(threads)
-    from lashgen.synth.sample import draw_spec, render_spec
-
     crash = os.environ.get("LASHGEN_TEST_CRASH_INDEX")  # test hooks: die hard on this index once,
     fail = os.environ.get("LASHGEN_TEST_FAIL_INDEX")  # or fail to write this index (disk full)
     while True:
@@ -41,19 +66,80 @@ def _worker(config, seed, out_dir, tasks, results, threads):
             return
         try:
             if crash is not None and int(crash) == index:
-                marker = Path(out_dir) / f".crashed-{index}"
+                marker = Path(scratch).parent.parent / f".crashed-{index}"
                 if not marker.exists():
                     marker.write_text("x")
                     os.abort()
             if fail is not None and int(fail) == index:
                 raise OSError(28, "No space left on device")
-            row = render_spec(draw_spec(config, seed, index), config, out_dir)
-            results.put(("done", index, row))
-        except BaseException as e:  # report and let the coordinator decide
-            msg = f"{type(e).__name__}: {e}"
-            if os.environ.get("LASHGEN_DEBUG"):
-                msg += "\n" + traceback.format_exc()
-            results.put(("error", index, msg))
+            results.put(("done", index, render_index(config, seed, index, scratch)))
+        except BaseException as e:  # report and let the driver decide
+            results.put(("error", index, error_message(e)))
+
+
+class LocalPool:
+    """``workers`` spawned processes on this machine, each with ``threads`` render threads
+    and its scratch folder in out_dir/.work/."""
+
+    def __init__(self, config, seed, out_dir, *, workers, threads):
+        self.config, self.seed, self.threads = config, seed, threads
+        self.work = Path(out_dir) / ".work"
+        self.ctx = mp.get_context("spawn")
+        self.results = self.ctx.Queue()
+        self.procs = {}  # slot -> [process, task queue, index in flight or None]
+        self.slots = list(range(workers))
+        for slot in self.slots:
+            self.restart(slot)
+
+    def restart(self, slot):
+        old = self.procs.get(slot)
+        if old is not None and old[0].is_alive():
+            old[1].put(None)
+            old[0].join(timeout=30)
+            if old[0].is_alive():
+                old[0].kill()
+        tq = self.ctx.Queue()
+        scratch = self.work / f"w{slot}-{time.monotonic_ns()}"
+        p = self.ctx.Process(target=_worker, args=(self.config, self.seed, str(scratch), tq, self.results,
+                                                   self.threads), daemon=True)
+        p.start()
+        self.procs[slot] = [p, tq, None]
+
+    def submit(self, slot, index):
+        self.procs[slot][2] = index
+        self.procs[slot][1].put(index)
+
+    def pid(self, slot):
+        return self.procs[slot][0].pid
+
+    def poll(self, timeout):
+        events = []
+        try:
+            kind, index, payload = self.results.get(timeout=timeout)
+        except queue.Empty:
+            kind = None
+        if kind is not None:
+            slot = next((s for s, v in self.procs.items() if v[2] == index), None)
+            if slot is not None:
+                self.procs[slot][2] = None
+                events.append((kind, slot, index, payload))
+        for slot, (p, _, index) in self.procs.items():
+            if index is not None and not p.is_alive():
+                self.procs[slot][2] = None
+                events.append(("died", slot, index, f"exit code {p.exitcode}"))
+        return events
+
+    def close(self):
+        for p, tq, _ in self.procs.values():
+            try:
+                tq.put(None)
+            except Exception:
+                pass
+        for p, _, _ in self.procs.values():
+            p.join(timeout=10)
+            if p.is_alive():
+                p.kill()
+        shutil.rmtree(self.work, ignore_errors=True)
 
 
 class Progress:
@@ -117,9 +203,22 @@ def clean_temporaries(out_dir):
     return removed
 
 
-def run_synth(config, *, n, out_dir, seed=0, workers=1, retries=3, recycle=50, quiet=False, log=None):
+def run_synth(config, *, n, out_dir, seed=0, workers=None, retries=3, recycle=50, quiet=False, log=None,
+              backend="local", address=None, cpus_per_worker=None, gpus_per_worker=0.0, on_event=None):
     """Render samples 0..n-1 into out_dir (skipping those already in the manifest).
-    Returns (finished, failed): counts after this run."""
+    Returns (finished, failed): counts after this run.
+
+    backend : "local" (``workers`` processes, default 1, sharing this machine's cores) or
+        "ray" (``workers`` actors, default: as many as the cluster's CPUs / GPUs allow, each
+        reserving ``cpus_per_worker`` CPUs, default 1, and ``gpus_per_worker`` GPUs) on the
+        Ray cluster at ``address`` (None: RAY_ADDRESS or a new local one; "auto": the one
+        started on this machine by ``ray start``).
+    on_event : None or a function (event, index, worker pid) called when a sample is
+        "assigned" to a worker and when it is "written"; an exception raised there stops the
+        run as Ctrl-C would (tests use it to kill workers and drivers at chosen moments).
+    """
+    if backend not in BACKENDS:
+        raise LashgenError(f"backend: {backend!r} is not one of {', '.join(BACKENDS)}")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     log = log or (lambda msg: print(msg, file=sys.stderr))
@@ -135,85 +234,75 @@ def run_synth(config, *, n, out_dir, seed=0, workers=1, retries=3, recycle=50, q
     if not todo:
         progress.close()
         return len(done & set(range(n))), 0
-    workers = max(1, min(int(workers), len(todo)))
-    threads = max(1, (os.cpu_count() or 1) // workers)
-    ctx = mp.get_context("spawn")
-    results = ctx.Queue()
-    pending = list(reversed(todo))
-    attempts = {}
-    failed = {}
-    procs = {}  # slot -> (process, task queue, current index or None, samples done)
+    if backend == "local":
+        workers = max(1, min(int(workers or 1), len(todo)))
+        pool = LocalPool(config, seed, out_dir, workers=workers, threads=max(1, (os.cpu_count() or 1) // workers))
+    else:
+        from lashgen.synth.ray_backend import RayPool
 
-    def start(slot):
-        tq = ctx.Queue()
-        p = ctx.Process(target=_worker, args=(config, seed, str(out_dir), tq, results, threads), daemon=True)
-        p.start()
-        procs[slot] = [p, tq, None, 0]
+        pool = RayPool(config, seed, workers=workers, most=len(todo), address=address,
+                       cpus_per_worker=cpus_per_worker, gpus_per_worker=gpus_per_worker, log=log)
+    pending = list(reversed(todo))
+    attempts, failed = {}, {}
+    busy = {}  # slot -> index in flight
+    served = {slot: 0 for slot in pool.slots}  # samples since the worker started
 
     def assign(slot):
         if pending:
             idx = pending.pop()
             attempts[idx] = attempts.get(idx, 0) + 1
-            procs[slot][2] = idx
-            procs[slot][1].put(idx)
-        else:
-            procs[slot][2] = None
+            busy[slot] = idx
+            pool.submit(slot, idx)
+            if on_event is not None:
+                on_event("assigned", idx, pool.pid(slot))
 
-    for slot in range(workers):
-        start(slot)
-        assign(slot)
+    def retry(idx, why):
+        if attempts[idx] <= retries:
+            pending.append(idx)
+        else:
+            failed[idx] = why
+        return attempts[idx] <= retries
+
     try:
-        while any(v[2] is not None for v in procs.values()):
-            try:
-                kind, idx, payload = results.get(timeout=0.5)
-            except queue.Empty:
-                kind = None
-            if kind is not None:
-                slot = next((s for s, v in procs.items() if v[2] == idx), None)
+        for slot in pool.slots:
+            assign(slot)
+        while busy:
+            for kind, slot, idx, payload in pool.poll(0.5):
+                busy.pop(slot, None)
                 if kind == "done":
-                    try:
-                        manifest.append_row(out_dir, payload)
-                    except OSError as e:
-                        raise LashgenError(f"{out_dir / manifest.MANIFEST}: cannot append ({e.strerror or e}); "
-                                           f"finished samples are kept, rerun to resume") from None
+                    _write(out_dir, payload)
                     done.add(idx)
                     failed.pop(idx, None)
+                    if on_event is not None:
+                        on_event("written", idx, None)
+                elif kind == "error":
+                    log(f"\nsample {idx}: failed ({payload})" + ("; retrying" if retry(idx, payload) else ""))
                 else:
-                    log(f"\nsample {idx}: failed ({payload})" + ("; retrying" if attempts[idx] <= retries else ""))
-                    if attempts[idx] <= retries:
-                        pending.append(idx)
-                    else:
-                        failed[idx] = payload
-                if slot is not None:
-                    procs[slot][3] += 1
-                    if procs[slot][3] >= recycle and pending:  # bound any slow growth in a worker
-                        procs[slot][1].put(None)
-                        procs[slot][0].join(timeout=30)
-                        start(slot)
-                    assign(slot)
+                    again = retry(idx, f"worker died ({payload})")
+                    log(f"\nworker for sample {idx} died ({payload}); "
+                        + ("retrying in a new worker" if again else "giving up on it"))
+                    served[slot] = 0
+                    pool.restart(slot)
+                if kind != "died":
+                    served[slot] += 1
+                    if served[slot] >= recycle and pending:  # bound any slow growth in a worker
+                        served[slot] = 0
+                        pool.restart(slot)
+                assign(slot)
                 progress.update(len(done & set(range(n))))
-            # detect dead workers: requeue what they were doing
-            for slot, (p, tq, idx, _) in list(procs.items()):
-                if idx is not None and not p.is_alive():
-                    code = p.exitcode
-                    log(f"\nworker for sample {idx} died (exit code {code}); "
-                        + ("retrying in a new worker" if attempts[idx] <= retries else "giving up on it"))
-                    if attempts[idx] <= retries:
-                        pending.append(idx)
-                    else:
-                        failed[idx] = f"worker died (exit code {code})"
-                    start(slot)
-                    assign(slot)
     finally:
-        for p, tq, _, _ in procs.values():
-            try:
-                tq.put(None)
-            except Exception:
-                pass
-        for p, _, _, _ in procs.values():
-            p.join(timeout=10)
-            if p.is_alive():
-                p.kill()
+        pool.close()
         progress.close()
-        shutil.rmtree(out_dir / ".work", ignore_errors=True)
     return len(done & set(range(n))), len(failed)
+
+
+def _write(out_dir, sample):
+    """Write a finished sample's files, then its manifest row (the commit point)."""
+    from lashgen.synth.sample import write_sample
+
+    try:
+        row = write_sample(out_dir, sample)
+        manifest.append_row(out_dir, row)
+    except OSError as e:
+        raise LashgenError(f"{out_dir}: cannot write sample {sample.index} ({e.strerror or e}); "
+                           f"finished samples are kept, rerun to resume") from None

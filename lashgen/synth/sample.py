@@ -12,12 +12,14 @@ import hashlib
 import json
 import os
 from pathlib import Path
+import shutil
+import tempfile
 import time
 
 import numpy as np
 
 from lashgen.eye import Morphology, build_eye_region
-from lashgen.fileio import atomic_write_text
+from lashgen.fileio import atomic_write_bytes
 from lashgen.model import default_prior, load_prior, sample_lashes
 from lashgen.camera import Camera, look_at
 
@@ -138,16 +140,35 @@ def file_digest(path):
     return h.hexdigest(), os.path.getsize(path)
 
 
-def render_spec(spec, config, out_dir, *, timings=None, eye=None, flat=False):
-    """Render one sample and write its files (each atomically). Returns its manifest row.
-    ``eye`` overrides the spec's procedural morphology (e.g. a registered mesh)."""
+@dataclass
+class EncodedSample:
+    """A rendered sample as encoded files, not yet on disk: what a worker (a local process or
+    a Ray actor) hands to the driver, which alone writes files and the manifest."""
+    index: int
+    seed: int
+    files: dict            # manifest key -> (path relative to the dataset folder, bytes)
+    lashes: int
+
+
+def encode_sample(spec, config, *, scratch, timings=None, eye=None, flat=False):
+    """Render one sample and encode its files in memory. ``scratch`` is a private folder of
+    the calling process for the scene's temporary files (textures, curves); nothing is
+    written to the dataset. ``eye`` overrides the spec's procedural morphology (e.g. a
+    registered mesh); ``timings`` (a dict) receives the seconds of each stage."""
     from lashgen.model.params import LashSetParams
     from lashgen.render.backend import mitsuba
-    from lashgen.image import add_sensor_noise, auto_exposure, to_png8, write_exr, write_png
+    from lashgen.image import add_sensor_noise, auto_exposure, encode_exr, encode_png, to_png8
     from lashgen.render.labels import label_pass, point_visibility
     from lashgen.render.scene import Look, build_scene, LASH_SAMPLES
 
-    t0 = time.perf_counter()
+    clock = [time.perf_counter()]
+    stages = {}
+
+    def lap(name):
+        now = time.perf_counter()
+        stages[name] = stages.get(name, 0.0) + now - clock[0]
+        clock[0] = now
+
     mi = mitsuba()
     params = LashSetParams.from_dict(spec.params)
     eye = eye if eye is not None else build_eye_region(Morphology.from_dict(spec.morphology))
@@ -155,30 +176,32 @@ def render_spec(spec, config, out_dir, *, timings=None, eye=None, flat=False):
     cam = Camera.from_dict(spec.camera)
     look = Look(**spec.look)
     img = config["image"]
-    workdir = Path(out_dir) / ".work" / f"{os.getpid()}"
-    workdir.mkdir(parents=True, exist_ok=True)
+    lap("geometry")
+    Path(scratch).mkdir(parents=True, exist_ok=True)
     scene, info = build_scene(mi, eye, lashes, [cam], spec.lights, look, spp=img["spp"], max_depth=img["max_depth"],
-                              light_scale=spec.light_scale, target=spec.light_target, workdir=str(workdir))
-    t1 = time.perf_counter()
+                              light_scale=spec.light_scale, target=spec.light_target, workdir=str(scratch))
+    lap("scene")
     linear = np.asarray(mi.render(scene, spp=img["spp"], seed=spec.render_seed), dtype=np.float32)
-    t2 = time.perf_counter()
+    lap("render")
     labels = label_pass(mi, scene, info, cam, subsamples=img["label_samples"], seed=spec.render_seed)
+    lap("labels")
     pts, _ = lashes.curves(LASH_SAMPLES)
     vis, uv, depth = point_visibility(mi, scene, info, cam, pts)
-    t3 = time.perf_counter()
+    lap("keypoints")
     rng = np.random.default_rng([spec.seed, spec.index, 1])
     exposed = linear * auto_exposure(linear) * 2.0 ** spec.exposure_ev
     noisy = add_sensor_noise(exposed, rng, full_well=spec.full_well, read_noise=spec.read_noise)
-    paths = sample_paths(out_dir, spec.index, linear=img["exr"], flat=flat)
-    for _, p in paths.values():
-        p.parent.mkdir(parents=True, exist_ok=True)
-    write_png(paths["image"][1], to_png8(noisy))
-    write_png(paths["matte"][1], np.round(labels.alpha * 65535).astype(np.uint16))
-    write_png(paths["instances"][1], labels.instances)
-    write_png(paths["classes"][1], labels.classes)
-    write_exr(paths["depth"][1], {"Z": labels.depth})
+    lap("noise")
+    rel = {k: r for k, (r, _) in sample_paths("", spec.index, linear=img["exr"], flat=flat).items()}
+    data = {"image": encode_png(to_png8(noisy)),
+            "matte": encode_png(np.round(labels.alpha * 65535).astype(np.uint16)),
+            "instances": encode_png(labels.instances),
+            "classes": encode_png(labels.classes)}
+    lap("encode_png")
+    data["depth"] = encode_exr({"Z": labels.depth})
     if img["exr"]:
-        write_exr(paths["linear"][1], {"RGB": exposed})
+        data["linear"] = encode_exr({"RGB": exposed})
+    lap("encode_exr")
     meta = {
         "version": 1, "index": spec.index, "seed": spec.seed,
         "camera": cam.to_dict(), "spec": asdict(spec),
@@ -196,16 +219,40 @@ def render_spec(spec, config, out_dir, *, timings=None, eye=None, flat=False):
                                    "points_mm": pts[i].round(5).tolist()}}
                    for i in range(len(lashes))],
     }
-    atomic_write_text(paths["meta"][1], json.dumps(meta, separators=(",", ":")) + "\n")
-    t4 = time.perf_counter()
+    data["meta"] = (json.dumps(meta, separators=(",", ":")) + "\n").encode("utf-8")
+    lap("meta")
     if timings is not None:
-        timings.update(build=t1 - t0, render=t2 - t1, labels=t3 - t2, write=t4 - t3, total=t4 - t0)
-    row = {"index": spec.index, "seed": spec.seed}
+        timings.update(stages, total=sum(stages.values()))
+    return EncodedSample(index=spec.index, seed=spec.seed, files={k: (rel[k], data[k]) for k in rel},
+                         lashes=len(lashes))
+
+
+def write_sample(out_dir, sample):
+    """Write an encoded sample's files into out_dir (each atomically). Returns its manifest
+    row (paths, sizes and sha256 of the bytes written)."""
+    row = {"index": sample.index, "seed": sample.seed}
     files = {}
-    for key, (rel, absolute) in paths.items():
+    for key, (rel, data) in sample.files.items():
+        atomic_write_bytes(Path(out_dir) / rel, data)
         row[key] = rel
-        digest, size = file_digest(absolute)
-        files[key] = {"size": size, "sha256": digest}
+        files[key] = {"size": len(data), "sha256": hashlib.sha256(data).hexdigest()}
     row["files"] = files
-    row["lashes"] = len(lashes)
+    row["lashes"] = sample.lashes
+    return row
+
+
+def render_spec(spec, config, out_dir, *, timings=None, eye=None, flat=False):
+    """Render one sample and write its files (each atomically). Returns its manifest row."""
+    scratch = tempfile.mkdtemp(prefix="lashgen-sample-")
+    try:
+        t = {}
+        sample = encode_sample(spec, config, scratch=scratch, timings=t, eye=eye, flat=flat)
+        t0 = time.perf_counter()
+        row = write_sample(out_dir, sample)
+        t["write"] = time.perf_counter() - t0
+        t["total"] += t["write"]
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    if timings is not None:
+        timings.update(t)
     return row
