@@ -1,19 +1,35 @@
-"""Benchmarks of ``lashgen synth`` (run on an otherwise idle machine).
+"""Benchmarks of ``lashgen synth``. The machine's load is printed with every result: on a
+shared machine, prefer the load-independent figures (RMSE at a given spp, CPU-seconds).
 
 1. overhead: wall time per sample of a synth run vs the bare ``mi.render`` time of the
    same scenes at the same resolution and spp (target <= 1.15x);
-2. throughput: images per minute at 640x480, 64 spp, for 1 and 2 workers;
+2. throughput: what a user waits for, ``lashgen synth --n N --out DIR`` end to end in a
+   fresh process (start-up and kernel compilation included), beside the steady state
+   (the time of N samples minus that of 1, per sample), for 1 and 2 workers;
 3. memory: peak resident memory of the coordinator and of each worker for n = 50 vs
-   n = 500 (at a small resolution, so that 500 samples take minutes, not hours).
+   n = 500 (at a small resolution, so that 500 samples take minutes, not hours);
+4. profile: seconds (wall and CPU) of each stage of one sample (geometry, scene building,
+   path tracing, label pass, keypoints, noise, PNG/EXR/meta encoding, writing), first
+   sample (kernel compilation) and the median of the next ones, and the bytes of each file;
+5. quality: RMSE (8-bit sRGB units, before sensor noise) against a ``--ref-spp`` render of
+   the same sample, over the image and over the lash pixels (matte > 0.1), of render
+   variants (sampler, spp, max_depth, rr_depth), with CPU-seconds per render;
+6. scaling: steady-state images/min of the local backend and of Ray (one 2-CPU node with
+   1 or 2 workers, two 1-CPU nodes via ray.cluster_utils.Cluster).
 
     python tools/bench_synth.py overhead [--k 6] [--width 640 --height 480 --spp 64]
-    python tools/bench_synth.py throughput [--k 6]
+    python tools/bench_synth.py throughput [--k 20] [--workers 1 2]
     python tools/bench_synth.py memory [--sizes 50 500]
+    python tools/bench_synth.py profile [--k 4]
+    python tools/bench_synth.py quality [--k 8] [--width 160 --height 120] [--ref-spp 1024]
+    python tools/bench_synth.py scaling [--k 6] [--width 320 --height 240 --spp 16]
 """
 
 import argparse
 import json
 import os
+import resource
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -27,10 +43,20 @@ def synth_cmd(out, n, args, workers=1):
             "--width", str(args.width), "--height", str(args.height), "--spp", str(args.spp), "--workers", str(workers)]
 
 
-def timed_run(cmd):
+def timed_run(cmd, *, cpu=False):
+    """Wall seconds of a command (and, with cpu, the CPU-seconds of it and its waited-for
+    descendants: the local backend's workers, not Ray's actors)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    used = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
+    return (wall, used) if cpu else wall
+
+
+def load():
+    return "load average %.1f %.1f %.1f on %d cores" % (*os.getloadavg(), os.cpu_count())
 
 
 def bare_render_times(args, indices):
@@ -77,13 +103,17 @@ def overhead(args):
 
 
 def throughput(args):
-    for workers in (1, 2):
+    """The README's command end to end beside the steady state (runs of 1 and of k samples)."""
+    for workers in args.workers:
         with tempfile.TemporaryDirectory() as tmp:
-            t1 = timed_run(synth_cmd(Path(tmp) / "a", workers, args, workers))
-            tk = timed_run(synth_cmd(Path(tmp) / "b", workers + args.k, args, workers))
-        per = (tk - t1) / args.k
-        print(f"{args.width}x{args.height}, {args.spp} spp, {workers} worker(s): {60.0 / per:.1f} images/min "
-              f"({per:.2f} s per image)")
+            l0 = load()
+            t1, c1 = timed_run(synth_cmd(Path(tmp) / "a", workers, args, workers), cpu=True)
+            tk, ck = timed_run(synth_cmd(Path(tmp) / "b", args.k, args, workers), cpu=True)
+        per = (tk - t1) / max(args.k - workers, 1)
+        print(f"{args.width}x{args.height}, {args.spp} spp, {workers} worker(s), n={args.k}: end to end {tk:.0f} s "
+              f"= {60.0 * args.k / tk:.2f} images/min ({ck / args.k:.1f} CPU-s per image); steady state "
+              f"{60.0 / per:.2f} images/min ({(ck - c1) / max(args.k - workers, 1):.1f} CPU-s per image); "
+              f"a run of {workers} took {t1:.0f} s [{l0} -> {load()}]", flush=True)
 
 
 def _rss_kb(pid):
@@ -139,20 +169,229 @@ def memory(args):
               f"(worker peak in the first third {early / 1024:.0f} MiB, last third {late / 1024:.0f} MiB)")
 
 
+PROFILE_CODE = r'''
+import json, sys, tempfile, time
+from pathlib import Path
+from lashgen.synth.config import defaults
+from lashgen.synth.sample import draw_spec, encode_sample, write_sample
+a = json.loads(sys.argv[1])
+cfg = defaults(); cfg["image"].update(width=a["width"], height=a["height"], spp=a["spp"])
+t0 = time.perf_counter()
+from lashgen.render.backend import mitsuba
+mitsuba()
+print(json.dumps({"startup": time.perf_counter() - t0}), flush=True)
+out = Path(tempfile.mkdtemp())
+for i in range(a["k"]):
+    t, c0 = {}, time.process_time()
+    s = draw_spec(cfg, 0, i)
+    e = encode_sample(s, cfg, scratch=out / ".work", timings=t)
+    w = time.perf_counter(); write_sample(out, e); t["write"] = time.perf_counter() - w
+    t["total"] += t["write"]
+    print(json.dumps({"sample": i, "wall": t, "cpu": time.process_time() - c0,
+                      "bytes": {k: len(b) for k, (_, b) in e.files.items()}}), flush=True)
+'''
+
+
+def profile(args):
+    l0 = load()
+    r = subprocess.run([sys.executable, "-c", PROFILE_CODE, json.dumps(vars(args))], check=True,
+                       capture_output=True, text=True)
+    rows = [json.loads(x) for x in r.stdout.splitlines() if x.startswith("{")]
+    start, samples = rows[0]["startup"], rows[1:]
+    stages = list(samples[0]["wall"])
+    print(f"{args.width}x{args.height}, {args.spp} spp, 1 process [{l0} -> {load()}]; start-up (imports, "
+          f"variant) {start:.1f} s")
+    print("stage        first sample (s)   median of the next %d (s)   share of the median" % (len(samples) - 1))
+    med = {k: statistics.median(x["wall"][k] for x in samples[1:]) for k in stages} if len(samples) > 1 else {}
+    for k in stages:
+        m = med.get(k, float("nan"))
+        print(f"{k:12s} {samples[0]['wall'][k]:10.2f} {m:22.2f} {100 * m / med.get('total', 1):18.0f} %")
+    cpu = statistics.median(x["cpu"] for x in samples[1:]) if len(samples) > 1 else samples[0]["cpu"]
+    print(f"CPU-seconds per sample (median after the first): {cpu:.1f}")
+    sizes = {k: statistics.mean(x["bytes"][k] for x in samples) for k in samples[0]["bytes"]}
+    print("mean bytes: " + ", ".join(f"{k} {v / 1e6:.3f} MB" for k, v in sizes.items())
+          + f"; total {sum(sizes.values()) / 1e6:.3f} MB per sample")
+
+
+QUALITY_CODE = r'''
+import json, sys, time
+import numpy as np
+from lashgen.render.backend import mitsuba
+from lashgen.synth.config import defaults
+from lashgen.synth.sample import draw_spec
+from lashgen.render.scene import build_scene, sensor_dict, Look
+from lashgen.render.labels import label_pass
+from lashgen.image import auto_exposure, srgb_encode
+from lashgen.camera import Camera
+from lashgen.eye import build_eye_region, Morphology
+from lashgen.model import sample_lashes
+from lashgen.model.params import LashSetParams
+a = json.loads(sys.argv[1])
+mi = mitsuba()
+cfg = defaults(); cfg["image"].update(width=a["width"], height=a["height"])
+
+def scene_of(s):
+    eye = build_eye_region(Morphology.from_dict(s.morphology))
+    lashes = sample_lashes(LashSetParams.from_dict(s.params), eye, s.lash_seed)
+    return build_scene(mi, eye, lashes, [Camera.from_dict(s.camera)], s.lights, Look(**s.look), spp=4,
+                       light_scale=s.light_scale, target=s.light_target)
+
+def render(scene, cam, v, seed):  # one scene; the sampler and the integrator vary
+    sensor = mi.load_dict(sensor_dict(mi, cam, spp=v["spp"], sampler=v["sampler"], seed=seed))
+    integ = mi.load_dict({"type": "path", "max_depth": v["max_depth"], "rr_depth": v["rr_depth"]})
+    c, t = time.process_time(), time.perf_counter()
+    img = np.asarray(mi.render(scene, sensor=sensor, integrator=integ, seed=seed), dtype=np.float64)
+    return img, time.process_time() - c, time.perf_counter() - t, sensor.sampler().sample_count()
+
+def to8(img, scale):
+    return srgb_encode(np.clip(img * scale, 0, 1)) * 255.0
+
+ref_v = {"sampler": "independent", "spp": a["ref_spp"], "max_depth": 8, "rr_depth": 5}
+s = draw_spec(cfg, a["seed"], 10_000)
+scene, _ = scene_of(s)
+for v in a["variants"]:  # warm-up: compile every variant's kernels once
+    render(scene, Camera.from_dict(s.camera), v, 1)
+for i in range(a["k"]):
+    s = draw_spec(cfg, a["seed"], i)
+    cam = Camera.from_dict(s.camera)
+    scene, info = scene_of(s)
+    ref = render(scene, cam, ref_v, 12345 + i)[0]
+    labels = label_pass(mi, scene, info, cam, subsamples=16, seed=s.render_seed)
+    lash = labels.alpha > 0.1
+    scale = auto_exposure(ref.astype(np.float32))
+    r8 = to8(ref, scale)
+    for v in a["variants"]:
+        img, cpu, wall, spp = render(scene, cam, v, s.render_seed)
+        d = (to8(img, scale) - r8) ** 2
+        print(json.dumps({"sample": i, "variant": v["name"], "spp": spp, "rmse": float(np.sqrt(d.mean())),
+                          "rmse_lash": float(np.sqrt(d[lash].mean())) if lash.any() else None,
+                          "lash_px": int(lash.sum()), "cpu_s": cpu, "wall_s": wall}), flush=True)
+'''
+
+
+# spp the samplers accept as given: squares (stratified, multijitter), squares of primes
+# (orthogonal), squares of powers of two (ldsampler)
+VARIANTS = [("independent", 64, 8, 5), ("independent", 36, 8, 5), ("independent", 16, 8, 5),
+            ("stratified", 64, 8, 5), ("stratified", 36, 8, 5), ("stratified", 16, 8, 5),
+            ("multijitter", 64, 8, 5), ("multijitter", 36, 8, 5), ("multijitter", 16, 8, 5),
+            ("orthogonal", 49, 8, 5), ("orthogonal", 25, 8, 5),
+            ("ldsampler", 64, 8, 5), ("ldsampler", 16, 8, 5),
+            ("independent", 64, 6, 5), ("independent", 64, 5, 5), ("independent", 64, 8, 3)]
+
+
+def quality(args):
+    variants = [{"name": f"{s} {n} spp, depth {d}, rr {r}", "sampler": s, "spp": n, "max_depth": d, "rr_depth": r}
+                for s, n, d, r in VARIANTS]
+    l0 = load()
+    p = subprocess.Popen([sys.executable, "-c", QUALITY_CODE, json.dumps({**vars(args), "variants": variants})],
+                         stdout=subprocess.PIPE, text=True)
+    rows = []
+    for line in p.stdout:
+        if line.startswith("{"):
+            rows.append(json.loads(line))
+            if args.raw:
+                print(line.rstrip(), flush=True)
+    if p.wait():
+        raise SystemExit("quality: the render process failed")
+    base = variants[0]["name"]
+    by = {v["name"]: [r for r in rows if r["variant"] == v["name"]] for v in variants}
+    ks = sorted({r["sample"] for r in rows})
+
+    def ratio(name, key):  # median over samples of variant / baseline
+        b = {r["sample"]: r[key] for r in by[base]}
+        return statistics.median(r[key] / b[r["sample"]] for r in by[name] if r[key] and b[r["sample"]])
+
+    print(f"{args.width}x{args.height}, reference {args.ref_spp} spp independent depth 8, {len(ks)} samples "
+          f"(seed {args.seed}) [{l0} -> {load()}]")
+    print("variant                               RMSE (median)  lash RMSE   RMSE/base  lash/base  CPU-s/render  CPU/base")
+    for v in variants:
+        r = by[v["name"]]
+        print(f"{v['name']:36s} {statistics.median(x['rmse'] for x in r):10.3f} "
+              f"{statistics.median(x['rmse_lash'] for x in r if x['rmse_lash'] is not None):11.3f} "
+              f"{ratio(v['name'], 'rmse'):10.3f} {ratio(v['name'], 'rmse_lash'):10.3f} "
+              f"{statistics.median(x['cpu_s'] for x in r):12.2f} {ratio(v['name'], 'cpu_s'):9.3f}")
+
+
+TWO_NODE_CODE = r'''
+import json, sys, tempfile, time
+import ray
+from ray.cluster_utils import Cluster
+from lashgen.synth.config import defaults
+from lashgen.synth.runner import run_synth
+a = json.loads(sys.argv[1])
+cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": a["head_cpus"], "include_dashboard": False})
+for c in a["more_nodes"]:
+    cluster.add_node(num_cpus=c)
+ray.init(address=cluster.address, log_to_driver=False)
+cfg = defaults(); cfg["image"].update(width=a["width"], height=a["height"], spp=a["spp"])
+times = []
+for n in (a["workers"], a["k"]):
+    t = time.perf_counter()
+    run_synth(cfg, n=n, out_dir=tempfile.mkdtemp(), quiet=True, backend="ray", workers=a["workers"],
+              cpus_per_worker=a["cpus_per_worker"])
+    times.append(time.perf_counter() - t)
+print(json.dumps(times))
+ray.shutdown(); cluster.shutdown()
+'''
+
+
+def scaling(args):
+    """Steady-state images/min: (time of k samples - time of one round of w samples) / (k - w)."""
+    def local(w):
+        with tempfile.TemporaryDirectory() as tmp:
+            t1 = timed_run(synth_cmd(Path(tmp) / "a", w, args, w))
+            tk = timed_run(synth_cmd(Path(tmp) / "b", args.k, args, w))
+        return t1, tk
+
+    def on_ray(head, more, w, c):
+        r = subprocess.run([sys.executable, "-c", TWO_NODE_CODE, json.dumps(
+            {**vars(args), "head_cpus": head, "more_nodes": more, "workers": w, "cpus_per_worker": c})],
+            check=True, capture_output=True, text=True)
+        return json.loads(r.stdout.strip().splitlines()[-1])
+
+    setups = [("local, 1 worker x 2 threads", lambda: local(1), 1),
+              ("ray, one 2-CPU node, 1 worker x 2 CPUs", lambda: on_ray(2, [], 1, 2), 1),
+              ("local, 2 workers x 1 thread", lambda: local(2), 2),
+              ("ray, one 2-CPU node, 2 workers x 1 CPU", lambda: on_ray(2, [], 2, 1), 2),
+              ("ray, two 1-CPU nodes, 2 workers x 1 CPU", lambda: on_ray(1, [1], 2, 1), 2)]
+    print(f"{args.width}x{args.height}, {args.spp} spp, k={args.k}, {args.repeats} rounds (setups alternate)")
+    results = {name: [] for name, _, _ in setups}
+    for rnd in range(args.repeats):
+        for name, fn, w in setups:
+            l0 = load()
+            t1, tk = fn()
+            per = (tk - t1) / (args.k - w)
+            results[name].append(60.0 / per)
+            print(f"  round {rnd + 1}: {name}: {60.0 / per:.2f} images/min steady ({tk:.0f} s for {args.k}) [{l0}]",
+                  flush=True)
+    base = statistics.median(results[setups[0][0]])
+    for name, _, _ in setups:
+        m = statistics.median(results[name])
+        print(f"{name:42s} median {m:.2f} images/min, {m / base:.3f}x local 1 worker")
+
+
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=["overhead", "throughput", "memory"])
-    ap.add_argument("--k", type=int, default=6)
+    ap.add_argument("what", choices=["overhead", "throughput", "memory", "profile", "quality", "scaling"])
+    ap.add_argument("--k", type=int)
+    ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--ref-spp", type=int, default=1024)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--raw", action="store_true", help="quality: also print every measurement")
     ap.add_argument("--width", type=int)
     ap.add_argument("--height", type=int)
     ap.add_argument("--spp", type=int)
     ap.add_argument("--sizes", type=int, nargs="+", default=[50, 500])
     args = ap.parse_args()
-    small = args.what == "memory"
-    args.width = args.width or (160 if small else 640)
-    args.height = args.height or (120 if small else 480)
-    args.spp = args.spp or (4 if small else 64)
-    {"overhead": overhead, "throughput": throughput, "memory": memory}[args.what](args)
+    small = {"memory": (160, 120, 4), "quality": (160, 120, 64), "scaling": (320, 240, 16)}.get(args.what,
+                                                                                               (640, 480, 64))
+    args.width = args.width or small[0]
+    args.height = args.height or small[1]
+    args.spp = args.spp or small[2]
+    args.k = args.k or {"throughput": 20, "quality": 8, "profile": 4}.get(args.what, 6)
+    {"overhead": overhead, "throughput": throughput, "memory": memory, "profile": profile, "quality": quality,
+     "scaling": scaling}[args.what](args)
 
 
 if __name__ == "__main__":

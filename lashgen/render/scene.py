@@ -241,7 +241,8 @@ def sensor_dict(mi, camera, *, spp, sampler="independent", seed=0):
 
 
 def build_scene(mi, eye, lashes, cameras, lights, look, *, spp=64, max_depth=8, light_scale=1.0,
-                include_eye=True, include_lashes=True, hide_emitters=False, target=None, workdir=None):
+                include_eye=True, include_lashes=True, hide_emitters=False, target=None, workdir=None,
+                sampler="independent", rr_depth=5):
     """Build the Mitsuba scene. Returns (scene, SceneInfo).
 
     lashes may be None or empty; cameras a list of Camera (one sensor each); lights a list
@@ -250,10 +251,10 @@ def build_scene(mi, eye, lashes, cameras, lights, look, *, spp=64, max_depth=8, 
     workdir = workdir or tempfile.mkdtemp(prefix="lashgen-")
     os.makedirs(workdir, exist_ok=True)
     target = np.asarray(target if target is not None else [0, 1.5, 11.0])
-    scene = {"type": "scene", "integrator": {"type": "path", "max_depth": int(max_depth),
+    scene = {"type": "scene", "integrator": {"type": "path", "max_depth": int(max_depth), "rr_depth": int(rr_depth),
                                              "hide_emitters": bool(hide_emitters)}}
     for i, cam in enumerate(cameras):
-        scene[f"sensor_{i:02d}"] = sensor_dict(mi, cam, spp=spp)
+        scene[f"sensor_{i:02d}"] = sensor_dict(mi, cam, spp=spp, sampler=sampler)
     scene.update(light_dicts(mi, lights, target, scale=light_scale))
     info = SceneInfo(tmpdir=workdir)
     if include_eye:

@@ -12,6 +12,7 @@ import math
 from lashgen.errors import LashgenError
 from lashgen.fileio import read_json
 
+SAMPLERS = ("independent", "stratified", "multijitter", "orthogonal", "ldsampler")
 # key -> (default, (min allowed, max allowed), unit / meaning). A list default is a range.
 SPEC = {
     "image": {
@@ -20,6 +21,8 @@ SPEC = {
         "spp": (64, (1, 65536), "samples per pixel of the RGB render"),
         "label_samples": (16, (1, 1024), "rays per pixel of the label pass (matte resolution)"),
         "max_depth": (8, (2, 64), "path length"),
+        "rr_depth": (5, (1, 64), "path depth at which Russian roulette starts"),
+        "sampler": ("independent", None, "RGB sampler: " + ", ".join(SAMPLERS)),
         "exr": (False, None, "also write the linear RGB as EXR"),
     },
     "camera": {
@@ -119,6 +122,8 @@ def validate(cfg, *, source="config"):
                 raise LashgenError(f"{source}: {sec}.{k}: unknown key (allowed: {', '.join(SPEC[sec])})")
             default, bounds, _ = SPEC[sec][k]
             out[sec][k] = _check(v, default, bounds, f"{source}: {sec}.{k}")
+    if out["image"]["sampler"] not in SAMPLERS:
+        raise LashgenError(f"{source}: image.sampler: {out['image']['sampler']!r} is not one of {', '.join(SAMPLERS)}")
     look = out["look"]
     if look["lash_model"] not in ("hair", "diffuse"):
         raise LashgenError(f"{source}: look.lash_model: {look['lash_model']!r} is not hair or diffuse")

@@ -222,7 +222,7 @@ def run_synth(config, *, n, out_dir, seed=0, workers=None, retries=3, recycle=50
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     log = log or (lambda msg: print(msg, file=sys.stderr))
-    _check_run_file(out_dir, {"version": 1, "n": int(n), "seed": int(seed), "config": config})
+    _check_run_file(out_dir, {"version": 2, "n": int(n), "seed": int(seed), "config": config})
     cut = manifest.repair(out_dir)
     if cut:
         log(f"manifest: removed a partial last line ({cut} bytes) left by an interrupted run")

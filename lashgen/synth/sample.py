@@ -8,6 +8,7 @@ of work a distributed engine can dispatch: it needs only (config, seed, index, o
 """
 
 from dataclasses import asdict, dataclass
+import gzip
 import hashlib
 import json
 import os
@@ -29,8 +30,14 @@ FILES = {  # manifest key -> (folder, extension)
     "instances": ("instances", ".png"),
     "classes": ("classes", ".png"),
     "depth": ("depth", ".exr"),
-    "meta": ("meta", ".json"),
+    "meta": ("meta", ".json.gz"),
 }
+# encodings, chosen by measurement (docs/performance.md, "Output size"): the noisy RGB PNG is
+# smallest and fastest at zlib level 1; the label PNGs shrink by a third at level 9; depth
+# as 24-bit float EXR (PXR24: relative error <= 2^-16, about 3 um at 200 mm) is 1/4 of
+# float32 ZIP; the meta JSON is gzipped (mtime 0, so equal content gives equal bytes)
+IMAGE_PNG_LEVEL, LABEL_PNG_LEVEL, DEPTH_EXR = 1, 9, "pxr24"
+META_DIGITS = 6  # significant digits of per-lash parameters in the meta
 LINEAR = ("linear", ".exr")
 
 
@@ -140,6 +147,24 @@ def file_digest(path):
     return h.hexdigest(), os.path.getsize(path)
 
 
+def significant(x, digits):
+    """x (numbers, nested lists and dicts of them) with floats rounded to ``digits``
+    significant digits."""
+    if isinstance(x, dict):
+        return {k: significant(v, digits) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [significant(v, digits) for v in x]
+    if isinstance(x, float):
+        return float(f"{x:.{digits}g}")
+    return x
+
+
+def read_meta(path):
+    """A sample's meta (gzipped JSON)."""
+    with gzip.open(path, "rt", encoding="utf-8") as f:
+        return json.load(f)
+
+
 @dataclass
 class EncodedSample:
     """A rendered sample as encoded files, not yet on disk: what a worker (a local process or
@@ -179,7 +204,8 @@ def encode_sample(spec, config, *, scratch, timings=None, eye=None, flat=False):
     lap("geometry")
     Path(scratch).mkdir(parents=True, exist_ok=True)
     scene, info = build_scene(mi, eye, lashes, [cam], spec.lights, look, spp=img["spp"], max_depth=img["max_depth"],
-                              light_scale=spec.light_scale, target=spec.light_target, workdir=str(scratch))
+                              rr_depth=img["rr_depth"], sampler=img["sampler"], light_scale=spec.light_scale,
+                              target=spec.light_target, workdir=str(scratch))
     lap("scene")
     linear = np.asarray(mi.render(scene, spp=img["spp"], seed=spec.render_seed), dtype=np.float32)
     lap("render")
@@ -193,12 +219,12 @@ def encode_sample(spec, config, *, scratch, timings=None, eye=None, flat=False):
     noisy = add_sensor_noise(exposed, rng, full_well=spec.full_well, read_noise=spec.read_noise)
     lap("noise")
     rel = {k: r for k, (r, _) in sample_paths("", spec.index, linear=img["exr"], flat=flat).items()}
-    data = {"image": encode_png(to_png8(noisy)),
-            "matte": encode_png(np.round(labels.alpha * 65535).astype(np.uint16)),
-            "instances": encode_png(labels.instances),
-            "classes": encode_png(labels.classes)}
+    data = {"image": encode_png(to_png8(noisy), level=IMAGE_PNG_LEVEL),
+            "matte": encode_png(np.round(labels.alpha * 65535).astype(np.uint16), level=LABEL_PNG_LEVEL),
+            "instances": encode_png(labels.instances, level=LABEL_PNG_LEVEL),
+            "classes": encode_png(labels.classes, level=LABEL_PNG_LEVEL)}
     lap("encode_png")
-    data["depth"] = encode_exr({"Z": labels.depth})
+    data["depth"] = encode_exr({"Z": labels.depth}, compression=DEPTH_EXR)
     if img["exr"]:
         data["linear"] = encode_exr({"RGB": exposed})
     lap("encode_exr")
@@ -208,18 +234,20 @@ def encode_sample(spec, config, *, scratch, timings=None, eye=None, flat=False):
         "labels": {"matte": "16-bit PNG, alpha = value / 65535 (fractional lash coverage)",
                    "instances": "16-bit PNG, 0 = no lash, lash i -> i + 1",
                    "classes": "8-bit PNG, 0 none, 1 upper lash, 2 lower lash",
-                   "depth": "EXR channel Z, mm along the view axis, 0 = nothing"},
+                   "depth": "EXR channel Z (24-bit float), mm along the view axis, 0 = nothing",
+                   "meta": "gzipped JSON; lash parameters to 6 significant digits, image points to 0.01 px, "
+                           "3D points to 0.1 um"},
         "lashes": [{"id": i + 1, "eyelid": "upper" if lashes.eyelid[i] == 0 else "lower",
-                    "params": lashes.params_of(i),
-                    "root": {"xy": uv[i, 0].round(3).tolist(), "depth": round(float(depth[i, 0]), 4),
+                    "params": significant(lashes.params_of(i), META_DIGITS),
+                    "root": {"xy": uv[i, 0].round(2).tolist(), "depth": round(float(depth[i, 0]), 4),
                              "visible": bool(vis[i, 0])},
-                    "tip": {"xy": uv[i, -1].round(3).tolist(), "depth": round(float(depth[i, -1]), 4),
+                    "tip": {"xy": uv[i, -1].round(2).tolist(), "depth": round(float(depth[i, -1]), 4),
                             "visible": bool(vis[i, -1])},
-                    "centerline": {"xy": uv[i].round(3).tolist(), "visible": vis[i].astype(int).tolist(),
-                                   "points_mm": pts[i].round(5).tolist()}}
+                    "centerline": {"xy": uv[i].round(2).tolist(), "visible": vis[i].astype(int).tolist(),
+                                   "points_mm": pts[i].round(4).tolist()}}
                    for i in range(len(lashes))],
     }
-    data["meta"] = (json.dumps(meta, separators=(",", ":")) + "\n").encode("utf-8")
+    data["meta"] = gzip.compress((json.dumps(meta, separators=(",", ":")) + "\n").encode("utf-8"), 6, mtime=0)
     lap("meta")
     if timings is not None:
         timings.update(stages, total=sum(stages.values()))

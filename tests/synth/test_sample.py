@@ -8,7 +8,7 @@ import pytest
 
 from lashgen.image import read_exr, read_png
 from lashgen.synth.config import defaults
-from lashgen.synth.sample import draw_spec, render_spec
+from lashgen.synth.sample import draw_spec, read_meta, render_spec
 
 
 def tiny_config():
@@ -52,7 +52,7 @@ def test_rerendering_reproduces_labels_and_parameters(rendered_twice):
     for key in ("matte", "instances", "classes"):
         assert np.array_equal(read_png(a / ra[key]), read_png(b / rb[key])), key
     assert np.array_equal(read_exr(a / ra["depth"])["Z"], read_exr(b / rb["depth"])["Z"])
-    ma, mb = (json.loads((d / r["meta"]).read_text()) for d, r in ((a, ra), (b, rb)))
+    ma, mb = (read_meta(d / r["meta"]) for d, r in ((a, ra), (b, rb)))
     assert ma["lashes"] == mb["lashes"] and ma["camera"] == mb["camera"]
     # RGB renders use the same sampler seed and are usually bit-identical, but Mitsuba's
     # LLVM renders were seen to differ now and then under heavy CPU load (same statistics,
@@ -63,7 +63,7 @@ def test_rerendering_reproduces_labels_and_parameters(rendered_twice):
 
 def test_meta_holds_cameras_keypoints_and_parameters(rendered_twice):
     a, _, ra, _ = rendered_twice
-    meta = json.loads((a / ra["meta"]).read_text())
+    meta = read_meta(a / ra["meta"])
     assert set(meta["camera"]) >= {"K", "world_to_camera", "to_world", "fov", "aperture_radius", "focus_distance"}
     lash = meta["lashes"][0]
     assert set(lash) >= {"id", "eyelid", "params", "root", "tip", "centerline"}
