@@ -57,10 +57,13 @@ def _worker(config, seed, scratch, tasks, results, threads):
     os.environ["LASHGEN_THREADS"] = str(threads)
     crash = os.environ.get("LASHGEN_TEST_CRASH_INDEX")  # test hooks: die hard on this index once,
     fail = os.environ.get("LASHGEN_TEST_FAIL_INDEX")  # or fail to write this index (disk full)
+    parent = os.getppid()
     while True:
         try:
             index = tasks.get(timeout=1.0)
         except queue.Empty:
+            if os.getppid() != parent:  # the driver was killed: do not linger as an orphan
+                return
             continue
         if index is None:
             return
