@@ -312,62 +312,75 @@ def quality(args):
               f"{statistics.median(x['cpu_s'] for x in r):12.2f} {ratio(v['name'], 'cpu_s'):9.3f}")
 
 
-TWO_NODE_CODE = r'''
-import json, sys, tempfile, time
-import ray
-from ray.cluster_utils import Cluster
+SCALING_CODE = r'''
+import json, statistics, sys, tempfile, time
+from lashgen.synth import runner
 from lashgen.synth.config import defaults
-from lashgen.synth.runner import run_synth
 a = json.loads(sys.argv[1])
-cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": a["head_cpus"], "include_dashboard": False})
-for c in a["more_nodes"]:
-    cluster.add_node(num_cpus=c)
-ray.init(address=cluster.address, log_to_driver=False)
+if a["backend"] == "ray":
+    import ray
+    from ray.cluster_utils import Cluster
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": a["head_cpus"], "include_dashboard": False})
+    for c in a["more_nodes"]:
+        cluster.add_node(num_cpus=c)
+    ray.init(address=cluster.address, log_to_driver=False)
 cfg = defaults(); cfg["image"].update(width=a["width"], height=a["height"], spp=a["spp"])
+assigned, overhead, real_write = {}, [], runner._write
+
+def write(out_dir, sample):  # dispatch overhead: assignment to written row, minus the worker's own time
+    real_write(out_dir, sample)
+    overhead.append(time.perf_counter() - assigned[sample.index] - sample.seconds)
+
+def event(kind, index, pid):
+    if kind == "assigned":
+        assigned[index] = time.perf_counter()
+
+runner._write = write
 times = []
 for n in (a["workers"], a["k"]):
+    overhead.clear()
     t = time.perf_counter()
-    run_synth(cfg, n=n, out_dir=tempfile.mkdtemp(), quiet=True, backend="ray", workers=a["workers"],
-              cpus_per_worker=a["cpus_per_worker"])
+    runner.run_synth(cfg, n=n, out_dir=tempfile.mkdtemp(), quiet=True, backend=a["backend"], workers=a["workers"],
+                     cpus_per_worker=a.get("cpus_per_worker"), on_event=event)
     times.append(time.perf_counter() - t)
-print(json.dumps(times))
-ray.shutdown(); cluster.shutdown()
+print(json.dumps({"times": times, "overhead": statistics.median(overhead)}))
+if a["backend"] == "ray":
+    ray.shutdown(); cluster.shutdown()
 '''
 
 
 def scaling(args):
-    """Steady-state images/min: (time of k samples - time of one round of w samples) / (k - w)."""
-    def local(w):
-        with tempfile.TemporaryDirectory() as tmp:
-            t1 = timed_run(synth_cmd(Path(tmp) / "a", w, args, w))
-            tk = timed_run(synth_cmd(Path(tmp) / "b", args.k, args, w))
-        return t1, tk
-
-    def on_ray(head, more, w, c):
-        r = subprocess.run([sys.executable, "-c", TWO_NODE_CODE, json.dumps(
-            {**vars(args), "head_cpus": head, "more_nodes": more, "workers": w, "cpus_per_worker": c})],
-            check=True, capture_output=True, text=True)
+    """Steady-state images/min, (time of k samples - time of one round of w samples) / (k - w),
+    and the dispatch overhead per sample (assignment to written row minus the worker's own
+    render-and-encode time: the part a backend adds, little affected by the machine's load)."""
+    def run(backend, w, head=2, more=(), c=None):
+        r = subprocess.run([sys.executable, "-c", SCALING_CODE, json.dumps(
+            {**vars(args), "backend": backend, "head_cpus": head, "more_nodes": list(more), "workers": w,
+             "cpus_per_worker": c})], check=True, capture_output=True, text=True)
         return json.loads(r.stdout.strip().splitlines()[-1])
 
-    setups = [("local, 1 worker x 2 threads", lambda: local(1), 1),
-              ("ray, one 2-CPU node, 1 worker x 2 CPUs", lambda: on_ray(2, [], 1, 2), 1),
-              ("local, 2 workers x 1 thread", lambda: local(2), 2),
-              ("ray, one 2-CPU node, 2 workers x 1 CPU", lambda: on_ray(2, [], 2, 1), 2),
-              ("ray, two 1-CPU nodes, 2 workers x 1 CPU", lambda: on_ray(1, [1], 2, 1), 2)]
-    print(f"{args.width}x{args.height}, {args.spp} spp, k={args.k}, {args.repeats} rounds (setups alternate)")
+    setups = [("local, 1 worker x 2 threads", lambda: run("local", 1), 1),
+              ("ray, one 2-CPU node, 1 worker x 2 CPUs", lambda: run("ray", 1, c=2), 1),
+              ("local, 2 workers x 1 thread", lambda: run("local", 2), 2),
+              ("ray, one 2-CPU node, 2 workers x 1 CPU", lambda: run("ray", 2, c=1), 2),
+              ("ray, two 1-CPU nodes, 2 workers x 1 CPU", lambda: run("ray", 2, head=1, more=[1], c=1), 2)]
+    print(f"{args.width}x{args.height}, {args.spp} spp, k={args.k}, {args.repeats} round(s), setups alternate")
     results = {name: [] for name, _, _ in setups}
     for rnd in range(args.repeats):
         for name, fn, w in setups:
             l0 = load()
-            t1, tk = fn()
+            r = fn()
+            t1, tk = r["times"]
             per = (tk - t1) / (args.k - w)
-            results[name].append(60.0 / per)
-            print(f"  round {rnd + 1}: {name}: {60.0 / per:.2f} images/min steady ({tk:.0f} s for {args.k}) [{l0}]",
-                  flush=True)
-    base = statistics.median(results[setups[0][0]])
+            results[name].append((60.0 / per, r["overhead"], per))
+            print(f"  round {rnd + 1}: {name}: {60.0 / per:.2f} images/min steady ({tk:.0f} s for {args.k}), "
+                  f"dispatch overhead {1000 * r['overhead']:.0f} ms per sample [{l0}]", flush=True)
+    base = statistics.median(x[0] for x in results[setups[0][0]])
     for name, _, _ in setups:
-        m = statistics.median(results[name])
-        print(f"{name:42s} median {m:.2f} images/min, {m / base:.3f}x local 1 worker")
+        m = statistics.median(x[0] for x in results[name])
+        o = statistics.median(x[1] for x in results[name])
+        print(f"{name:42s} median {m:.2f} images/min, {m / base:.3f}x local 1 worker; dispatch overhead "
+              f"{1000 * o:.0f} ms per sample")
 
 
 def main():

@@ -173,6 +173,7 @@ class EncodedSample:
     seed: int
     files: dict            # manifest key -> (path relative to the dataset folder, bytes)
     lashes: int
+    seconds: float = 0.0   # wall time the worker spent rendering and encoding it
 
 
 def encode_sample(spec, config, *, scratch, timings=None, eye=None, flat=False):
@@ -252,7 +253,7 @@ def encode_sample(spec, config, *, scratch, timings=None, eye=None, flat=False):
     if timings is not None:
         timings.update(stages, total=sum(stages.values()))
     return EncodedSample(index=spec.index, seed=spec.seed, files={k: (rel[k], data[k]) for k in rel},
-                         lashes=len(lashes))
+                         lashes=len(lashes), seconds=sum(stages.values()))
 
 
 def write_sample(out_dir, sample):
