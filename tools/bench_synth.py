@@ -16,6 +16,8 @@ shared machine, prefer the load-independent figures (RMSE at a given spp, CPU-se
    variants (sampler, spp, max_depth, rr_depth), with CPU-seconds per render;
 6. scaling: steady-state images/min of the local backend and of Ray (one 2-CPU node with
    1 or 2 workers, two 1-CPU nodes via ray.cluster_utils.Cluster).
+7. sizes: each file of a dataset re-encoded at other PNG levels, EXR compressions, half
+   floats, gzip (the measurements behind the output encodings);
 
     python tools/bench_synth.py overhead [--k 6] [--width 640 --height 480 --spp 64]
     python tools/bench_synth.py throughput [--k 20] [--workers 1 2]
@@ -23,6 +25,7 @@ shared machine, prefer the load-independent figures (RMSE at a given spp, CPU-se
     python tools/bench_synth.py profile [--k 4]
     python tools/bench_synth.py quality [--k 8] [--width 160 --height 120] [--ref-spp 1024]
     python tools/bench_synth.py scaling [--k 6] [--width 320 --height 240 --spp 16]
+    python tools/bench_synth.py sizes DIR
 """
 
 import argparse
@@ -271,12 +274,11 @@ for i in range(a["k"]):
 
 # spp the samplers accept as given: squares (stratified, multijitter), squares of primes
 # (orthogonal), squares of powers of two (ldsampler)
-VARIANTS = [("independent", 64, 8, 5), ("independent", 36, 8, 5), ("independent", 16, 8, 5),
-            ("stratified", 64, 8, 5), ("stratified", 36, 8, 5), ("stratified", 16, 8, 5),
-            ("multijitter", 64, 8, 5), ("multijitter", 36, 8, 5), ("multijitter", 16, 8, 5),
-            ("orthogonal", 49, 8, 5), ("orthogonal", 25, 8, 5),
-            ("ldsampler", 64, 8, 5), ("ldsampler", 16, 8, 5),
-            ("independent", 64, 6, 5), ("independent", 64, 5, 5), ("independent", 64, 8, 3)]
+VARIANTS = [("independent", 64, 8, 5), ("independent", 36, 8, 5),
+            ("stratified", 64, 8, 5), ("stratified", 36, 8, 5),
+            ("multijitter", 64, 8, 5), ("multijitter", 49, 8, 5), ("multijitter", 36, 8, 5),
+            ("orthogonal", 49, 8, 5), ("ldsampler", 64, 8, 5), ("ldsampler", 16, 8, 5),
+            ("independent", 64, 6, 5), ("independent", 64, 8, 3)]
 
 
 def quality(args):
@@ -383,9 +385,45 @@ def scaling(args):
               f"{1000 * o:.0f} ms per sample")
 
 
+def sizes(args):
+    """Bytes (and encoding ms) of each sample's files of dataset DIR under other encodings:
+    PNG levels, EXR compressions and half floats for depth, gzip for the meta."""
+    import gzip
+
+    import numpy as np
+
+    from lashgen.image import encode_exr, encode_png, read_exr, read_png
+
+    d = Path(args.dir)
+    rows = [json.loads(x) for x in (d / "manifest.jsonl").read_text().splitlines() if x.strip()]
+
+    def timed(fn):
+        t = time.process_time()
+        b = fn()
+        return f"{len(b) / 1e6:.3f} MB / {1000 * (time.process_time() - t):.0f} ms"
+
+    for r in rows:
+        img, z = read_png(d / r["image"]), read_exr(d / r["depth"])["Z"]
+        print(f"sample {r['index']}:")
+        print("  image PNG " + ", ".join(f"level {lv}: {timed(lambda: encode_png(img, level=lv))}" for lv in (1, 3, 6, 9)))
+        for key in ("matte", "instances", "classes"):
+            a = read_png(d / r[key])
+            print(f"  {key} PNG " + ", ".join(f"level {lv}: {timed(lambda: encode_png(a, level=lv))}" for lv in (1, 9)))
+        print("  depth EXR " + ", ".join(f"{c}{' half' if h else ''}: {timed(lambda: encode_exr({'Z': z}, compression=c, half=h))}"
+                                        for c, h in (("zip", False), ("zstd", False), ("pxr24", False), ("zip", True),
+                                                     ("piz", True))))
+        fg = z > 0
+        print(f"  depth as half: max error {np.abs(z.astype(np.float16).astype(np.float32) - z)[fg].max():.4f} mm")
+        raw = (d / r["meta"]).read_bytes()
+        text = gzip.decompress(raw) if raw[:2] == b"\x1f\x8b" else raw
+        print(f"  meta {len(raw) / 1e6:.3f} MB on disk, JSON {len(text) / 1e6:.3f} MB, gzip 6 "
+              f"{len(gzip.compress(text, 6)) / 1e6:.3f} MB")
+
+
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=["overhead", "throughput", "memory", "profile", "quality", "scaling"])
+    ap.add_argument("what", choices=["overhead", "throughput", "memory", "profile", "quality", "scaling", "sizes"])
+    ap.add_argument("dir", nargs="?", help="sizes: a dataset folder")
     ap.add_argument("--k", type=int)
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--ref-spp", type=int, default=1024)
@@ -404,7 +442,7 @@ def main():
     args.spp = args.spp or small[2]
     args.k = args.k or {"throughput": 20, "quality": 8, "profile": 4}.get(args.what, 6)
     {"overhead": overhead, "throughput": throughput, "memory": memory, "profile": profile, "quality": quality,
-     "scaling": scaling}[args.what](args)
+     "scaling": scaling, "sizes": sizes}[args.what](args)
 
 
 if __name__ == "__main__":
