@@ -16,6 +16,7 @@ hide deaths from the retry count.
 """
 
 import os
+from pathlib import Path
 import shutil
 import tempfile
 
@@ -41,7 +42,12 @@ class SynthActor:
         os.environ.update(env)
         os.environ["LASHGEN_THREADS"] = str(threads)
         self.config, self.seed = config, seed
-        self.scratch = tempfile.mkdtemp(prefix="lashgen-actor-")
+        root = Path(tempfile.gettempdir())
+        for old in root.glob("lashgen-actor-*"):  # scratch of killed actors (ray.kill skips __del__)
+            if not _alive(old.name.rsplit("-", 1)[-1]):
+                shutil.rmtree(old, ignore_errors=True)
+        self.scratch = root / f"lashgen-actor-{os.getpid()}"
+        self.scratch.mkdir(exist_ok=True)
 
     def pid(self):
         return os.getpid()
@@ -51,8 +57,15 @@ class SynthActor:
 
         return render_index(self.config, self.seed, index, self.scratch)
 
-    def __del__(self):
-        shutil.rmtree(getattr(self, "scratch", ""), ignore_errors=True)
+
+def _alive(pid):
+    try:
+        os.kill(int(pid), 0)
+    except (ValueError, ProcessLookupError):
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def _ensure_ray(address, log):
