@@ -343,7 +343,8 @@ for n in (a["workers"], a["k"]):
     overhead.clear()
     t = time.perf_counter()
     runner.run_synth(cfg, n=n, out_dir=tempfile.mkdtemp(), quiet=True, backend=a["backend"], workers=a["workers"],
-                     cpus_per_worker=a.get("cpus_per_worker"), on_event=event)
+                     cpus_per_worker=a.get("cpus_per_worker"), on_event=event,
+                     log=lambda m: print(f"{time.strftime('%H:%M:%S')} {m.strip()}", file=sys.stderr, flush=True))
     times.append(time.perf_counter() - t)
 print(json.dumps({"times": times, "overhead": statistics.median(overhead)}))
 if a["backend"] == "ray":
@@ -358,7 +359,7 @@ def scaling(args):
     def run(backend, w, head=2, more=(), c=None):
         r = subprocess.run([sys.executable, "-c", SCALING_CODE, json.dumps(
             {**vars(args), "backend": backend, "head_cpus": head, "more_nodes": list(more), "workers": w,
-             "cpus_per_worker": c})], check=True, capture_output=True, text=True)
+             "cpus_per_worker": c})], check=True, stdout=subprocess.PIPE, text=True)
         return json.loads(r.stdout.strip().splitlines()[-1])
 
     setups = [("local, 1 worker x 2 threads", lambda: run("local", 1), 1),

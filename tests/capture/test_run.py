@@ -9,6 +9,7 @@ from lashgen.eye import load_eye
 from lashgen.model import read_strands
 from lashgen.camera import Camera
 from lashgen.image import read_exr, read_png
+from lashgen.synth.sample import read_meta
 
 
 def test_capture_writes_views_geometry_and_truth(tmp_path):
@@ -36,7 +37,7 @@ def test_capture_writes_views_geometry_and_truth(tmp_path):
 def test_render_one_image_with_labels(tmp_path):
     out = tmp_path / "r"
     assert main(["render", "--out", str(out), "--width", "80", "--height", "60", "--spp", "2"]) == 0
-    for name in ("image.png", "matte.png", "instances.png", "classes.png", "depth.exr", "meta.json"):
+    for name in ("image.png", "matte.png", "instances.png", "classes.png", "depth.exr", "meta.json.gz"):
         assert (out / name).exists(), name
-    meta = json.loads((out / "meta.json").read_text())
+    meta = read_meta(out / "meta.json.gz")
     assert len(meta["lashes"]) == 215  # the default person
