@@ -331,7 +331,8 @@ assigned, overhead, real_write = {}, [], runner._write
 
 def write(out_dir, sample):  # dispatch overhead: assignment to written row, minus the worker's own time
     real_write(out_dir, sample)
-    overhead.append(time.perf_counter() - assigned[sample.index] - sample.seconds)
+    if sample.index >= a["workers"]:  # the first sample of each worker also waits for its start-up
+        overhead.append(time.perf_counter() - assigned[sample.index] - sample.seconds)
 
 def event(kind, index, pid):
     if kind == "assigned":
@@ -346,7 +347,7 @@ for n in (a["workers"], a["k"]):
                      cpus_per_worker=a.get("cpus_per_worker"), on_event=event,
                      log=lambda m: print(f"{time.strftime('%H:%M:%S')} {m.strip()}", file=sys.stderr, flush=True))
     times.append(time.perf_counter() - t)
-print(json.dumps({"times": times, "overhead": statistics.median(overhead)}))
+print(json.dumps({"times": times, "overhead": statistics.median(overhead) if overhead else float("nan")}))
 if a["backend"] == "ray":
     ray.shutdown(); cluster.shutdown()
 '''
