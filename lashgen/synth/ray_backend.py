@@ -73,6 +73,8 @@ def _ensure_ray(address, log):
     ray = _ray()
     if ray.is_initialized():
         return False
+    if address is None and not os.environ.get("RAY_ADDRESS"):
+        address = "local"  # a private Ray for this run (None would join any `ray start` cluster here)
     try:
         ray.init(address=address, log_to_driver=False, configure_logging=True, logging_level="warning")
     except ConnectionError as e:

@@ -30,7 +30,9 @@ def tiny_config():
 @pytest.fixture(scope="session")
 def ray_address():
     """One local Ray of 2 CPUs for every test here (starting Ray takes seconds)."""
-    ctx = ray.init(num_cpus=2, log_to_driver=False, include_dashboard=False, object_store_memory=200 * 2 ** 20)
+    # address "local": a new Ray of our own, even where another Ray runs on this machine
+    ctx = ray.init(address="local", num_cpus=2, log_to_driver=False, include_dashboard=False,
+                   object_store_memory=200 * 2 ** 20)
     yield ctx.address_info["gcs_address"]
     ray.shutdown()
 
