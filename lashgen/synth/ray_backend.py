@@ -38,10 +38,10 @@ def _ray():
 class SynthActor:
     """One worker: renders samples of one run; stateful only through Mitsuba's kernel cache."""
 
-    def __init__(self, config, seed, threads, env):
+    def __init__(self, config, seed, threads, env, work):
         os.environ.update(env)
         os.environ["LASHGEN_THREADS"] = str(threads)
-        self.config, self.seed = config, seed
+        self.config, self.seed, self.work = config, seed, work
         root = Path(tempfile.gettempdir())
         for old in root.glob("lashgen-actor-*"):  # scratch of killed actors (ray.kill skips __del__)
             if not _alive(old.name.rsplit("-", 1)[-1]):
@@ -53,9 +53,7 @@ class SynthActor:
         return os.getpid()
 
     def render(self, index):
-        from lashgen.synth.runner import render_index
-
-        return render_index(self.config, self.seed, index, self.scratch)
+        return self.work(self.config, self.seed, index, self.scratch)
 
 
 def _alive(pid):
@@ -85,7 +83,7 @@ def _ensure_ray(address, log):
 class RayPool:
     """``workers`` Ray actors (default: as many as the cluster's free CPUs, or GPUs, allow)."""
 
-    def __init__(self, config, seed, *, workers=None, most=None, address=None, cpus_per_worker=None,
+    def __init__(self, config, seed, *, work, workers=None, most=None, address=None, cpus_per_worker=None,
                  gpus_per_worker=0.0, log=print):
         cpus = 1.0 if cpus_per_worker is None else float(cpus_per_worker)
         gpus = float(gpus_per_worker or 0.0)
@@ -108,7 +106,7 @@ class RayPool:
         env = {k: os.environ[k] for k in FORWARDED_ENV if k in os.environ}
         self.cls = ray.remote(SynthActor).options(num_cpus=cpus, num_gpus=gpus, max_restarts=MAX_RESTARTS,
                                                    max_task_retries=MAX_TASK_RETRIES)
-        self.args = (config, seed, max(1, int(round(cpus))), env)
+        self.args = (config, seed, max(1, int(round(cpus))), env, work)
         self.actors, self.pids, self.calls = {}, {}, {}  # slot -> actor, pid ref, (ref, index)
         self.slots = list(range(workers))
         for slot in self.slots:

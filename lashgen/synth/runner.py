@@ -38,8 +38,13 @@ RUN_FILE = "synth.json"  # the run's settings, so a resume cannot silently chang
 BACKENDS = ("local", "ray")
 
 
-def render_index(config, seed, index, scratch):
-    """Draw and render sample ``index``: the unit of work of every worker (runs in the worker)."""
+def render_sample(config, seed, index, scratch):
+    """The work of one sample: draw everything random about it from (config, seed, index),
+    render it and encode its files (``scratch``: the worker's folder for temporary files).
+    Returns its EncodedSample; the driver writes it.
+
+    ``run_synth`` hands the function this name holds when it starts to every worker (by
+    reference: it must be importable), so a test can put a faulty one in its place."""
     from lashgen.synth.sample import draw_spec, encode_sample
 
     return encode_sample(draw_spec(config, seed, index), config, scratch=scratch)
@@ -52,10 +57,8 @@ def error_message(e):
     return msg
 
 
-def _worker(config, seed, scratch, tasks, results, threads):
+def _worker(config, seed, scratch, tasks, results, threads, work):
     os.environ["LASHGEN_THREADS"] = str(threads)
-    crash = os.environ.get("LASHGEN_TEST_CRASH_INDEX")  # test hooks: die hard on this index once,
-    fail = os.environ.get("LASHGEN_TEST_FAIL_INDEX")  # or fail to write this index (disk full)
     parent = os.getppid()
     while True:
         try:
@@ -67,14 +70,7 @@ def _worker(config, seed, scratch, tasks, results, threads):
         if index is None:
             return
         try:
-            if crash is not None and int(crash) == index:
-                marker = Path(scratch).parent.parent / f".crashed-{index}"
-                if not marker.exists():
-                    marker.write_text("x")
-                    os.abort()
-            if fail is not None and int(fail) == index:
-                raise OSError(28, "No space left on device")
-            results.put(("done", index, render_index(config, seed, index, scratch)))
+            results.put(("done", index, work(config, seed, index, scratch)))
         except BaseException as e:  # report and let the driver decide
             results.put(("error", index, error_message(e)))
 
@@ -83,8 +79,8 @@ class LocalPool:
     """``workers`` spawned processes on this machine, each with ``threads`` render threads
     and its scratch folder in out_dir/.work/."""
 
-    def __init__(self, config, seed, out_dir, *, workers, threads):
-        self.config, self.seed, self.threads = config, seed, threads
+    def __init__(self, config, seed, out_dir, *, workers, threads, work):
+        self.config, self.seed, self.threads, self.work_fn = config, seed, threads, work
         self.work = Path(out_dir) / ".work"
         self.ctx = mp.get_context("spawn")
         self.results = self.ctx.Queue()
@@ -103,7 +99,7 @@ class LocalPool:
         tq = self.ctx.Queue()
         scratch = self.work / f"w{slot}-{time.monotonic_ns()}"
         p = self.ctx.Process(target=_worker, args=(self.config, self.seed, str(scratch), tq, self.results,
-                                                   self.threads), daemon=True)
+                                                   self.threads, self.work_fn), daemon=True)
         p.start()
         self.procs[slot] = [p, tq, None]
 
@@ -207,9 +203,6 @@ def clean_temporaries(out_dir):
         p.unlink(missing_ok=True)
         removed += 1
     shutil.rmtree(Path(out_dir) / ".work", ignore_errors=True)
-    for p in Path(out_dir).glob(".crashed-*"):
-        if not os.environ.get("LASHGEN_TEST_CRASH_INDEX"):
-            p.unlink(missing_ok=True)
     return removed
 
 
@@ -251,11 +244,12 @@ def run_synth(config, *, n, out_dir, seed=0, workers=None, retries=3, recycle=50
         return len(done & set(range(n))), 0
     if backend == "local":
         workers = max(1, min(int(workers or 1), len(todo)))
-        pool = LocalPool(config, seed, out_dir, workers=workers, threads=max(1, (os.cpu_count() or 1) // workers))
+        pool = LocalPool(config, seed, out_dir, workers=workers, threads=max(1, (os.cpu_count() or 1) // workers),
+                         work=render_sample)
     else:
         from lashgen.synth.ray_backend import RayPool
 
-        pool = RayPool(config, seed, workers=workers, most=len(todo), address=address,
+        pool = RayPool(config, seed, workers=workers, most=len(todo), address=address, work=render_sample,
                        cpus_per_worker=cpus_per_worker, gpus_per_worker=gpus_per_worker, log=log)
     pending = list(reversed(todo))
     attempts, failed = {}, {}
