@@ -17,8 +17,7 @@ import pytest
 from lashgen.cli import main
 from lashgen.errors import LashgenError
 
-hypothesis = pytest.importorskip("hypothesis")
-from hypothesis import given, settings, strategies as st  # noqa: E402
+from hypothesis import given, settings, strategies as st
 
 
 def _snapshot(root):
