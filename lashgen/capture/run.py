@@ -12,6 +12,8 @@ Output folder:
                    skin as a registered mesh (loadable with --eye)
   views/<cam>.repeat.exr       with --repeats: a second shot of the view (another render
                    seed), from which fit-appearance measures the photos' noise floor
+  truth/matte_<cam>.png        the label pass's alpha matte (16-bit, alpha = value / 65535)
+  truth/instances_<cam>.png    its lash ids (16-bit, 0 = no lash, lash i of truth.json -> i + 1)
   truth/background_<cam>.exr   with --backgrounds: each view behind its lashes (camera
                    rays pass through them, their shadows are kept), to evaluate fits
 """
@@ -67,6 +69,20 @@ def write_backgrounds(mi, scene, info, cams, *, spp, seed, scale, out):
         write_exr(out / f"background_{cam.name}.exr", {"RGB": linear * scale})
 
 
+def write_truth_labels(mi, scene, info, view, *, sensor_index, seed, out):
+    """truth/matte_<cam>.png and truth/instances_<cam>.png of one view from the label pass,
+    recorded in its View."""
+    from lashgen.image import write_png
+    from lashgen.render.labels import label_pass
+
+    labels = label_pass(mi, scene, info, view.camera, sensor_index=sensor_index, seed=int(seed) * 100 + sensor_index)
+    (out / "truth").mkdir(exist_ok=True)
+    write_png(out / "truth" / f"matte_{view.name}.png", np.round(labels.alpha * 65535).astype(np.uint16))
+    write_png(out / "truth" / f"instances_{view.name}.png", labels.instances)
+    view.truth_matte_file = f"truth/matte_{view.name}.png"
+    view.truth_instances_file = f"truth/instances_{view.name}.png"
+
+
 REPEAT_SEED = 7919  # render-seed offset of the second shots
 
 
@@ -120,6 +136,7 @@ def run_capture(out_dir, *, seed=0, resolution=None, spp=64, lash_model="hair", 
         write_exr(out / "views" / f"{cam.name}.exr", {"RGB": img})
         view_rows.append(View(cam.name, cam, image_file=f"views/{cam.name}.png",
                               linear_file=f"views/{cam.name}.exr"))
+        write_truth_labels(mi, scene, info, view_rows[-1], sensor_index=i, seed=seed, out=out)
         if not quiet:
             print(f"\rcapture: view {i + 1}/{len(cams)} ({time.time() - t0:.0f} s)", end="", file=sys.stderr)
     if not quiet:
