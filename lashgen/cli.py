@@ -299,6 +299,9 @@ def build_parser():
     from lashgen.estimate import commands as estimate_commands
 
     estimate_commands.register(sub, eye_help)
+    from lashgen.reconstruct import commands as reconstruct_commands
+
+    reconstruct_commands.register(sub, eye_help)
     return p
 
 

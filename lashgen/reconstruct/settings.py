@@ -1,0 +1,111 @@
+"""Settings of the reconstruction: one typed, validated dataclass, the seed paper's values
+as defaults (sections 3.3-3.5), loadable from a JSON file (``--settings FILE``).
+
+A settings file is a JSON object ``{"version": 1, <field>: <value>, ...}`` holding any
+subset of the fields; unknown fields, wrong types and values outside the allowed range
+are one-line errors naming the file, the field and the range.
+"""
+
+from dataclasses import dataclass, field, fields, asdict
+
+from lashgen.errors import LashgenError
+from lashgen.fileio import read_json
+
+SETTINGS_VERSION = 1
+
+
+def _f(default, lo, hi, doc):
+    return field(default=default, metadata={"range": (lo, hi), "doc": doc})
+
+
+@dataclass(frozen=True)
+class ReconstructSettings:
+    # -- region of interest -----------------------------------------------------------
+    roi_margin_mm: float = _f(14.0, 0.0, 50.0, "mm around the implantation areas where lashes can be")
+    # -- probability maps (builtin fallback: Gabor hair map) --------------------------
+    hair_map_scale: float = _f(4.0, 0.5, 50.0, "hair map = response / (scale * robust sd of the response)")
+    # -- orientation (seed 3.3; Gabor bank on the probability map) ---------------------
+    gabor_orientations: int = _f(24, 4, 180, "orientations of the Gabor bank")
+    gabor_sigma: float = _f(2.5, 0.5, 10.0, "px, Gaussian envelope")
+    gabor_lambda: float = _f(8.0, 2.0, 40.0, "px, wavelength")
+    gabor_gamma: float = _f(0.5, 0.1, 2.0, "aspect ratio of the envelope")
+    # -- 2D growing (seed 3.3 after Beeler 2012) --------------------------------------
+    cone_2d_deg: float = _f(36.0, 1.0, 120.0, "deg, full aperture of the 2D growing cone (seed: 36)")
+    step_2d_px: float = _f(3.0, 0.5, 20.0, "px, 2D growing step")
+    min_prob_2d: float = _f(0.25, 0.0, 1.0, "probability below which a 2D lash stops")
+    seed_prob_2d: float = _f(0.5, 0.0, 1.0, "least probability (and orientation confidence) of a 2D seed")
+    seed_rejection_px: float = _f(10.0, 0.0, 100.0, "px, first pass: no seed this close to a 2D lash (seed: 10)")
+    second_pass_seeds: float = _f(1.0, 0.0, 10.0, "second pass (no rejection): seeds, as a multiple of the first")
+    max_angle_diff_deg: float = _f(40.0, 0.0, 90.0, "deg, 2D lashes whose mean difference from the orientation "
+                                                    "map exceeds this are discarded (seed: 40)")
+    min_length_2d_px: float = _f(12.0, 0.0, 1000.0, "px, shorter 2D lashes are discarded")
+    max_steps_2d: int = _f(400, 1, 10000, "steps per direction of a 2D lash")
+    # -- 3D segment matching (seed 3.4) ------------------------------------------------
+    segment_cell_px: float = _f(5.0, 1.0, 50.0, "px, one 2D segment per cell and orientation bin is matched")
+    depth_step_mm: float = _f(0.15, 0.005, 2.0, "mm, coarse depth sweep along each segment's ray")
+    depth_refine_mm: float = _f(0.02, 0.001, 0.5, "mm, fine depth sweep around the best coarse depths")
+    match_views: float = _f(0.6, 0.0, 1.0, "share of the other views (the best) whose maps a match is scored on")
+    min_match_score: float = _f(0.5, 0.0, 1.0, "least matching score of a 3D segment")
+    segment_mm: float = _f(0.3, 0.01, 5.0, "mm, length of the 3D segment checked on the maps")
+    max_orientation_error_deg: float = _f(15.0, 0.0, 90.0, "deg, largest mean error of a 3D segment's projected "
+                                                           "direction vs the orientation maps")
+    # -- confidence (seed eqs. 1-2) --------------------------------------------------------
+    confidence_k: int = _f(150, 1, 2000, "neighbours of the confidence (seed: 150)")
+    min_confidence: float = _f(0.2, 0.0, 1.0, "points below this confidence are dropped (seed: 0.2)")
+    # -- 3D growing (seed 3.5) ------------------------------------------------------------
+    cone_3d_length_mm: float = _f(0.7, 0.05, 10.0, "mm, length of the 3D growing cone (seed: 0.7)")
+    cone_3d_deg: float = _f(13.5, 0.5, 90.0, "deg, full aperture of the 3D growing cone (seed: 13.5)")
+    seed_rejection_mm: float = _f(0.2, 0.0, 5.0, "mm, no 3D seed this close to a grown lash (seed: 0.2)")
+    min_candidates: int = _f(3, 1, 1000, "a 3D lash grows while its cone holds at least this many points (seed: 3)")
+    # -- filters (seed 3.5) ---------------------------------------------------------------
+    min_length_mm: float = _f(2.0, 0.0, 50.0, "mm, shorter lashes are removed (seed: 2)")
+    max_root_distance_mm: float = _f(8.0, 0.0, 50.0, "mm, lashes rooted farther from the lid edges are removed "
+                                                     "(seed: 8)")
+    extend_threshold: float = _f(0.4, 0.0, 1.0, "ends grow on while the maps' mean value exceeds this (seed: 0.4)")
+    extend_step_mm: float = _f(0.2, 0.01, 5.0, "mm, length of one end-growing step")
+    extend_cone_deg: float = _f(20.0, 0.0, 90.0, "deg, full aperture of the end-growing candidates")
+    max_extend_mm: float = _f(6.0, 0.0, 50.0, "mm, most an end grows through the maps")
+    duplicate_mm: float = _f(0.1, 0.0, 5.0, "mm, of two lashes closer than this on average the shorter goes "
+                                            "(seed: 0.1)")
+    output_spacing_mm: float = _f(0.2, 0.01, 5.0, "mm, spacing of the written strands' points")
+
+    def __post_init__(self):
+        for f in fields(self):
+            value = getattr(self, f.name)
+            lo, hi = f.metadata["range"]
+            if f.type in ("int", int):
+                if isinstance(value, bool) or not isinstance(value, int):
+                    raise LashgenError(f"settings: {f.name}: {value!r} must be an integer in [{lo}, {hi}]")
+            elif isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise LashgenError(f"settings: {f.name}: {value!r} must be a number in [{lo}, {hi}]")
+            if not lo <= value <= hi:
+                raise LashgenError(f"settings: {f.name}: {value!r} is outside [{lo}, {hi}] ({f.metadata['doc']})")
+
+    def to_dict(self):
+        return {"version": SETTINGS_VERSION, **asdict(self)}
+
+    @classmethod
+    def from_dict(cls, data, *, source="settings"):
+        if not isinstance(data, dict):
+            raise LashgenError(f"{source}: reconstruction settings must be a JSON object")
+        data = dict(data)
+        version = data.pop("version", SETTINGS_VERSION)
+        if version != SETTINGS_VERSION:
+            raise LashgenError(f"{source}: version: {version!r} is not supported (expected {SETTINGS_VERSION})")
+        known = {f.name: f for f in fields(cls)}
+        for key in data:
+            if key not in known:
+                raise LashgenError(f"{source}: {key}: unknown setting (known: {', '.join(known)})")
+        for key, value in list(data.items()):
+            if known[key].type in ("float", float) and isinstance(value, int) and not isinstance(value, bool):
+                data[key] = float(value)
+        try:
+            return cls(**data)
+        except LashgenError as e:
+            raise LashgenError(f"{source}: {str(e).removeprefix('settings: ')}") from None
+
+    @classmethod
+    def load(cls, path):
+        if path is None:
+            return cls()
+        return cls.from_dict(read_json(path, what="reconstruction settings"), source=str(path))
