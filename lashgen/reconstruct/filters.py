@@ -95,7 +95,7 @@ def extend_ends(lines, maps, settings):
         dirs = cone_directions(axis[idx], s.extend_cone_deg)  # (k, m, 3)
         a = np.broadcast_to(ends[idx, None, :], dirs.shape)
         b = a + s.extend_step_mm * dirs
-        score = segment_map_score(maps, a, b, share=s.match_views)
+        score = segment_map_score(maps, a, b, share=s.extend_views)
         best = np.argmax(score, axis=1)
         bs = score[np.arange(len(idx)), best]
         grow = bs > s.extend_threshold

@@ -143,28 +143,35 @@ def grow_lashes_2d(maps, settings, *, seed=0, index=0):
     """Stage 3 on one view's :class:`ViewMaps`. Returns (Lashes2D in full-image pixels,
     counts dict)."""
     s = settings
+    k = s.pixel_scale(maps.camera.width)
+    step, rejection, min_len = s.step_2d_px * k, s.seed_rejection_px * k, s.min_length_2d_px * k
     prob, theta = maps.prob, maps.theta
     cand, _ = ridge_seeds(prob, theta, min_prob=s.seed_prob_2d)
     conf_ok = sample_map(maps.conf, cand, nearest=True) >= 0.25 if len(cand) else np.zeros(0, bool)
     cand = cand[conf_ok]
-    grow = dict(cone_deg=s.cone_2d_deg, step=s.step_2d_px, min_prob=s.min_prob_2d, max_steps=s.max_steps_2d)
+    grow = dict(cone_deg=s.cone_2d_deg, step=max(step, 0.5), min_prob=s.min_prob_2d, max_steps=s.max_steps_2d)
     lines = []
     h, w = prob.shape
     occupied = np.zeros((h, w), np.uint8)
     remaining = cand
-    cell = max(3 * s.seed_rejection_px, 1.0)
+    cell = max(3 * rejection, 1.0)
     for _ in range(12):  # first pass, with rejection, in batches
         if len(remaining) == 0:
             break
         keys = np.floor(remaining / cell).astype(np.int64)
         _, first = np.unique(keys[:, 0] * 100003 + keys[:, 1], return_index=True)
         batch = remaining[np.sort(first)]
-        new = grow_both_ways(prob, theta, batch, **grow)
-        lines.extend(new)
-        for ln in new:
-            cv2.polylines(occupied, [np.round(ln - 0.5).astype(np.int32)], False, 1, 1)
-        dist = cv2.distanceTransform((1 - occupied).astype(np.uint8), cv2.DIST_L2, 3)
-        remaining = remaining[sample_map(dist, remaining, nearest=True) >= s.seed_rejection_px]
+        # grown together, accepted in seed order: a seed within the rejection radius of a
+        # lash accepted before it (in this batch or an earlier one) is rejected
+        for sd, ln in zip(batch, grow_both_ways(prob, theta, batch, **grow)):
+            ix, iy = int(sd[0]), int(sd[1])
+            if occupied[min(iy, h - 1), min(ix, w - 1)]:
+                continue
+            lines.append(ln)
+            cv2.polylines(occupied, [np.round(ln - 0.5).astype(np.int32)], False, 1,
+                          max(1, int(round(2 * rejection))))
+        remaining = remaining[occupied[np.minimum(remaining[:, 1].astype(int), h - 1),
+                                       np.minimum(remaining[:, 0].astype(int), w - 1)] == 0]
     n_first = len(lines)
     n_second = int(round(s.second_pass_seeds * n_first))
     if n_second and len(cand):
@@ -174,7 +181,7 @@ def grow_lashes_2d(maps, settings, *, seed=0, index=0):
     max_err = np.radians(s.max_angle_diff_deg)
     kept, too_short, misaligned = [], 0, 0
     for ln in lines:
-        if len(ln) < 2 or np.linalg.norm(np.diff(ln, axis=0), axis=1).sum() < s.min_length_2d_px:
+        if len(ln) < 2 or np.linalg.norm(np.diff(ln, axis=0), axis=1).sum() < min_len:
             too_short += 1
         elif mean_orientation_error(theta, ln) > max_err:
             misaligned += 1

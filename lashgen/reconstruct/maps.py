@@ -129,13 +129,11 @@ def probability_maps(capture, views, masks, *, anchors, settings, progress=None)
                 srgb = np.round(srgb_encode(crop) * 255).astype(np.uint8)
                 prob = np.asarray(fn(srgb, model_path=path), np.float32)
             else:
-                prob = hair_map(crop, scale=s.hair_map_scale, orientations=s.gabor_orientations,
-                                sigma=s.gabor_sigma, lambd=s.gabor_lambda, gamma=s.gabor_gamma)
+                prob = hair_map(crop, scale=s.hair_map_scale, **s.gabor(cam.width))
         else:
             prob = read_mask_png(Path(masks) / f"{view.name}.png", cam)[y0:y1, x0:x1]
         prob = np.ascontiguousarray(np.clip(prob, 0, 1), np.float32)
-        theta, conf, _ = orientation_map(prob, orientations=s.gabor_orientations, sigma=s.gabor_sigma,
-                                         lambd=s.gabor_lambda, gamma=s.gabor_gamma)
+        theta, conf, _ = orientation_map(prob, **s.gabor(cam.width))
         out.append(ViewMaps(view.name, cam, prob, x0, y0, theta, conf, source))
         if progress:
             progress(i + 1, len(views))

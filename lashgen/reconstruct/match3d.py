@@ -156,7 +156,7 @@ def match_view(ref_index, maps, lashes2d, depth_range, settings, *, dilated=None
     dil = dilated if dilated is not None else [_dilated(m, 5) for m in maps]
     dil_others = [d for i, d in enumerate(dil) if i != ref_index]
     centres, dirs = lashes2d.segments()
-    keep = unique_segments(centres, dirs, cell=s.segment_cell_px)
+    keep = unique_segments(centres, dirs, cell=max(1.0, s.segment_cell_px * s.pixel_scale(ref.camera.width)))
     centres, dirs = centres[keep], dirs[keep]
     zmin, zmax = depth_range
     out_p, out_d, out_s = [], [], []

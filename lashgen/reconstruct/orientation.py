@@ -1,9 +1,10 @@
 """Orientation maps by a Gabor filter bank (seed 3.3), with confidence.
 
-Per pixel the orientation is that of the filter with the largest response; the
-confidence is one minus the response-weighted circular variance of the orientations
-(1: one orientation dominates, 0: isotropic), as in public hair code (see
-reconstruction-notes.md). Angles are image directions of the strand, in [0, pi), with
+Per pixel the orientation is the circular mean (on doubled angles) of the filter
+orientations weighted by their squared positive responses: the largest-response filter
+of public hair code, interpolated between the bank's orientations; the confidence is the
+length of that mean resultant (1: one orientation dominates, 0: isotropic), i.e. one
+minus the response-weighted circular variance (see reconstruction-notes.md). Angles are image directions of the strand, in [0, pi), with
 (cos, sin) = (du, dv), v pointing down."""
 
 import cv2
@@ -37,22 +38,21 @@ def orientation_map(image, *, orientations=24, sigma=2.5, lambd=8.0, gamma=0.5):
     img = np.ascontiguousarray(image, dtype=np.float32)
     angles, kernels = gabor_bank(orientations=orientations, sigma=sigma, lambd=lambd, gamma=gamma)
     best = np.full(img.shape, -np.inf, np.float32)
-    theta = np.zeros(img.shape, np.float32)
     sw = np.zeros(img.shape, np.float32)
     sc = np.zeros(img.shape, np.float32)
     ss = np.zeros(img.shape, np.float32)
     for a, k in zip(angles, kernels):
         r = cv2.filter2D(img, cv2.CV_32F, k, borderType=cv2.BORDER_REFLECT)
-        better = r > best
-        best = np.where(better, r, best)
-        theta = np.where(better, np.float32(a), theta)
+        np.maximum(best, r, out=best)
         w = np.maximum(r, 0)
+        w *= w
         sw += w
         sc += w * np.float32(np.cos(2 * a))
         ss += w * np.float32(np.sin(2 * a))
     conf = np.sqrt(sc * sc + ss * ss) / np.maximum(sw, 1e-12)
     conf[sw <= 1e-12] = 0
-    return theta, np.clip(conf, 0, 1).astype(np.float32), np.maximum(best, 0).astype(np.float32)
+    theta = (0.5 * np.arctan2(ss, sc)) % np.pi
+    return theta.astype(np.float32), np.clip(conf, 0, 1).astype(np.float32), np.maximum(best, 0).astype(np.float32)
 
 
 def angle_difference(a, b):

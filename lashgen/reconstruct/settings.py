@@ -20,6 +20,7 @@ def _f(default, lo, hi, doc):
 
 @dataclass(frozen=True)
 class ReconstructSettings:
+    # pixel sizes below are at the native 2048 px image width and scale with a view's width
     # -- region of interest -----------------------------------------------------------
     roi_margin_mm: float = _f(14.0, 0.0, 50.0, "mm around the implantation areas where lashes can be")
     # -- probability maps (builtin fallback: Gabor hair map) --------------------------
@@ -41,7 +42,7 @@ class ReconstructSettings:
     min_length_2d_px: float = _f(12.0, 0.0, 1000.0, "px, shorter 2D lashes are discarded")
     max_steps_2d: int = _f(400, 1, 10000, "steps per direction of a 2D lash")
     # -- 3D segment matching (seed 3.4) ------------------------------------------------
-    segment_cell_px: float = _f(5.0, 1.0, 50.0, "px, one 2D segment per cell and orientation bin is matched")
+    segment_cell_px: float = _f(8.0, 1.0, 50.0, "px, one 2D segment per cell and orientation bin is matched")
     depth_step_mm: float = _f(0.15, 0.005, 2.0, "mm, coarse depth sweep along each segment's ray")
     depth_refine_mm: float = _f(0.02, 0.001, 0.5, "mm, fine depth sweep around the best coarse depths")
     match_views: float = _f(0.6, 0.0, 1.0, "share of the other views (the best) whose maps a match is scored on")
@@ -64,6 +65,8 @@ class ReconstructSettings:
     extend_threshold: float = _f(0.4, 0.0, 1.0, "ends grow on while the maps' mean value exceeds this (seed: 0.4)")
     extend_step_mm: float = _f(0.2, 0.01, 5.0, "mm, length of one end-growing step")
     extend_cone_deg: float = _f(20.0, 0.0, 90.0, "deg, full aperture of the end-growing candidates")
+    extend_views: float = _f(1.0, 0.0, 1.0, "share of the views (the best) whose mean scores an end-growing "
+                                          "candidate (1: all views, as the seed)")
     max_extend_mm: float = _f(6.0, 0.0, 50.0, "mm, most an end grows through the maps")
     duplicate_mm: float = _f(0.1, 0.0, 5.0, "mm, of two lashes closer than this on average the shorter goes "
                                             "(seed: 0.1)")
@@ -80,6 +83,16 @@ class ReconstructSettings:
                 raise LashgenError(f"settings: {f.name}: {value!r} must be a number in [{lo}, {hi}]")
             if not lo <= value <= hi:
                 raise LashgenError(f"settings: {f.name}: {value!r} is outside [{lo}, {hi}] ({f.metadata['doc']})")
+
+    def pixel_scale(self, width):
+        """Factor on the pixel sizes for a view ``width`` px wide (native: 2048)."""
+        return float(width) / 2048.0
+
+    def gabor(self, width):
+        """Gabor bank keywords for a view ``width`` px wide."""
+        k = self.pixel_scale(width)
+        return dict(orientations=self.gabor_orientations, sigma=max(1.0, self.gabor_sigma * k),
+                    lambd=max(3.0, self.gabor_lambda * k), gamma=self.gabor_gamma)
 
     def to_dict(self):
         return {"version": SETTINGS_VERSION, **asdict(self)}
