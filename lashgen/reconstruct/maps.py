@@ -58,10 +58,11 @@ def segmenter():
     return infer.segment_image, path
 
 
-def hair_map(linear_rgb, *, scale=4.0, orientations=24, sigma=2.5, lambd=8.0, gamma=0.5):
+def hair_map(linear_rgb, *, gain=1.5, orientations=24, sigma=2.5, lambd=8.0, gamma=0.5):
     """Orientation-filter hair map of a photo crop (Beeler 2012): the best Gabor
-    response to thin dark lines on the sRGB luminance, over ``scale`` robust standard
-    deviations of the response, clipped to [0, 1]. (h, w, 3) linear -> (h, w) float32."""
+    response to thin dark lines on the sRGB luminance, rescaled so that the median
+    response (background) maps to 0 and the 99.5th percentile (lashes) to ``gain``,
+    clipped to [0, 1]. (h, w, 3) linear -> (h, w) float32."""
     from lashgen.image import luminance
 
     lum = np.clip(luminance(np.asarray(linear_rgb, np.float32)), 0, 1) ** (1 / 2.2)
@@ -69,9 +70,8 @@ def hair_map(linear_rgb, *, scale=4.0, orientations=24, sigma=2.5, lambd=8.0, ga
     # remove the slowly varying shading (skin, iris) before the line filter
     inv = inv - cv2.GaussianBlur(inv, (0, 0), 3 * lambd)
     _, _, resp = orientation_map(inv, orientations=orientations, sigma=sigma, lambd=lambd, gamma=gamma)
-    nz = resp[resp > 0]
-    sd = 1.4826 * np.median(np.abs(nz - np.median(nz))) if len(nz) else 1.0
-    return np.clip(resp / (scale * max(sd, 1e-6)), 0, 1).astype(np.float32)
+    lo, hi = np.percentile(resp, [50.0, 99.5])
+    return np.clip(gain * (resp - lo) / max(hi - lo, 1e-6), 0, 1).astype(np.float32)
 
 
 def read_mask_png(path, camera):
@@ -94,6 +94,28 @@ def read_mask_png(path, camera):
     return a.astype(np.float32) / scale
 
 
+def check_masks(capture, views, masks):
+    """Fail early (before any work) when a view lacks its map or has one of another size."""
+    from lashgen.image import read_png
+
+    for view in views:
+        if masks == "truth":
+            if not view.truth_matte_file or not capture.path(view.truth_matte_file).exists():
+                raise LashgenError(f"{capture.file}: view {view.name}: has no truth matte (--masks truth needs "
+                                   f"truth/matte_<view>.png; recapture or give --masks builtin)")
+        elif masks != "builtin":
+            path = Path(masks) / f"{view.name}.png"
+            if not path.is_file():
+                raise LashgenError(f"{path}: mask file not found (one <view>.png per view is needed)")
+            try:
+                a = read_png(path)
+            except Exception as e:
+                raise LashgenError(f"{path}: cannot read mask PNG ({e})") from None
+            if a.shape[:2] != (view.camera.height, view.camera.width):
+                raise LashgenError(f"{path}: mask is {a.shape[1]}x{a.shape[0]} but the view is "
+                                   f"{view.camera.width}x{view.camera.height}")
+
+
 def probability_maps(capture, views, masks, *, anchors, settings, progress=None):
     """Per view a :class:`ViewMaps` with its probability map (stage 1) and orientation
     map (stage 2) on its region of interest. ``views`` are loaded Views (photos needed
@@ -103,6 +125,7 @@ def probability_maps(capture, views, masks, *, anchors, settings, progress=None)
         mdir = Path(masks)
         if not mdir.is_dir():
             raise LashgenError(f"{mdir}: --masks must be builtin, truth or a folder of <view>.png maps")
+    check_masks(capture, views, masks)
     seg = segmenter() if masks == "builtin" else None
     source = masks if masks in MASK_SOURCES else f"folder {masks}"
     if masks == "builtin":
@@ -129,7 +152,7 @@ def probability_maps(capture, views, masks, *, anchors, settings, progress=None)
                 srgb = np.round(srgb_encode(crop) * 255).astype(np.uint8)
                 prob = np.asarray(fn(srgb, model_path=path), np.float32)
             else:
-                prob = hair_map(crop, scale=s.hair_map_scale, **s.gabor(cam.width))
+                prob = hair_map(crop, gain=s.hair_map_gain, **s.gabor(cam.width))
         else:
             prob = read_mask_png(Path(masks) / f"{view.name}.png", cam)[y0:y1, x0:x1]
         prob = np.ascontiguousarray(np.clip(prob, 0, 1), np.float32)

@@ -90,6 +90,9 @@ def run_reconstruction(capture_dir, *, masks="builtin", views=None, settings=Non
     selected = check_views(cap, views)
     areas = load_eye_areas(cap, eye)
     anchors = np.concatenate([areas[lid].vertices for lid in ("upper", "lower")])
+    if masks not in maps_mod.MASK_SOURCES and not Path(masks).is_dir():
+        raise LashgenError(f"{masks}: --masks must be builtin, truth or a folder of <view>.png maps")
+    maps_mod.check_masks(cap, selected, masks)
     report = {"capture": str(capture_dir), "views": [v.name for v in selected], "settings": s.to_dict(),
               "stages": {}}
     t_all = time.time()

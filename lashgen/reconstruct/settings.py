@@ -24,7 +24,7 @@ class ReconstructSettings:
     # -- region of interest -----------------------------------------------------------
     roi_margin_mm: float = _f(14.0, 0.0, 50.0, "mm around the implantation areas where lashes can be")
     # -- probability maps (builtin fallback: Gabor hair map) --------------------------
-    hair_map_scale: float = _f(4.0, 0.5, 50.0, "hair map = response / (scale * robust sd of the response)")
+    hair_map_gain: float = _f(1.5, 0.1, 20.0, "hair map = gain x (response - median) / (99.5th percentile - median)")
     # -- orientation (seed 3.3; Gabor bank on the probability map) ---------------------
     gabor_orientations: int = _f(24, 4, 180, "orientations of the Gabor bank")
     gabor_sigma: float = _f(2.5, 0.5, 10.0, "px, Gaussian envelope")

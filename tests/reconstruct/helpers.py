@@ -47,3 +47,40 @@ def synthetic_maps(cameras, lines, *, settings=None, sigma=1.0):
         theta, conf, _ = orientation_map(prob, **s.gabor(cam.width))
         out.append(ViewMaps(cam.name, cam, prob, 0, 0, theta, conf, "synthetic"))
     return out
+
+
+def write_capture(root, *, width=384, height=288, names=("cam01", "cam02", "cam05"), n_lashes=12, seed=5):
+    """A small synthetic capture folder without a renderer: photos (grey skin, dark
+    lashes drawn from true strands), 16-bit truth mattes, the registered default eye,
+    strands.json and truth.json. Returns the Capture and the true Strands."""
+    from pathlib import Path
+
+    from lashgen.capture.format import Capture, View
+    from lashgen.eye import default_eye
+    from lashgen.eye.loading import export_registered
+    from lashgen.image import write_png
+    from lashgen.model import Strands, default_params, sample_lashes, write_strands
+
+    root = Path(root)
+    (root / "views").mkdir(parents=True, exist_ok=True)
+    (root / "truth").mkdir(exist_ok=True)
+    region = default_eye()
+    lashes = sample_lashes(default_params(), region, seed)
+    truth = Strands.from_lashset(lashes, samples=16, appearance=False, params=False)
+    pick = np.linspace(0, len(truth) - 1, n_lashes).astype(int)
+    truth = Strands([truth.lashes[i] for i in pick])
+    lines = [s.points for s in truth.lashes]
+    views = []
+    for cam in rig_cameras(width, height, names=list(names)):
+        matte = draw_map(cam, lines, sigma=0.8)
+        photo = (0.75 - 0.6 * matte)[..., None] * np.array([1.0, 0.85, 0.75])
+        write_png(root / "views" / f"{cam.name}.png", np.round(photo * 255).astype(np.uint8))
+        write_png(root / "truth" / f"matte_{cam.name}.png", np.round(matte * 65535).astype(np.uint16))
+        views.append(View(cam.name, cam, image_file=f"views/{cam.name}.png",
+                          truth_matte_file=f"truth/matte_{cam.name}.png"))
+    export_registered(region, root / "eye_skin.obj")
+    write_strands(truth, root / "strands.json")
+    write_strands(truth, root / "truth.json")
+    cap = Capture(root=root, views=views, eye_registered="eye_skin.obj")
+    cap.write()
+    return cap, truth
