@@ -31,6 +31,16 @@ def test_capture_writes_views_geometry_and_truth(tmp_path):
     uv, z = cam.project(np.concatenate([s.points for s in geo.lashes]))
     assert (z > 0).all() and ((uv >= 0) & (uv < [96, 72])).all(axis=1).mean() > 0.9
     assert len(load_eye(out / cap["eye_registered"]).implantation) == 2
+    # the label pass's truth matte and instance ids per view, readable through Capture
+    from lashgen.capture.format import Capture
+
+    c = Capture.read(out)
+    for v in c.views:
+        matte = c.truth_matte(v)
+        inst = read_png(out / v.truth_instances_file)
+        assert matte.shape == inst.shape == (72, 96) and inst.dtype == np.uint16
+        assert matte.max() > 0.5 and inst.max() <= len(truth)
+        assert ((inst > 0) <= (matte > 0)).all()  # ids only where there is lash coverage
 
 
 def test_render_one_image_with_labels(tmp_path):

@@ -1,0 +1,92 @@
+"""Stage timings, peak memory and scores of ``lashgen reconstruct`` on a capture.
+
+    python tools/bench_reconstruct.py CAPTURE_DIR [--masks truth|builtin|DIR] [--views-curve] [--out R.json]
+    python tools/bench_reconstruct.py --synthetic 2048x1536 --work /tmp/synth [--views-curve]
+
+``--synthetic WxH`` first writes a renderer-free capture of the default eye's whole lash
+set (every lash of ``sample_lashes(default_params(), default_eye(), --seed)``) seen by
+the capture12 rig at WxH (maps and photos drawn from the true strands: exact Gaussian
+line profiles, no occlusion, no defocus), for timing the native resolution when no
+rendered native capture is at hand. Wall time per stage (seconds), the process's CPU time
+(user + system, both cores) and its peak resident memory (ru_maxrss) are reported;
+``--views-curve`` repeats the run on 2 and 4 of the views (seed Fig. 13).
+"""
+
+import argparse
+import json
+import resource
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+SUBSETS = {2: ["cam05", "cam06"], 4: ["cam01", "cam02", "cam09", "cam10"]}
+
+
+def run(capture, masks, views, settings):
+    from lashgen.capture.format import Capture
+    from lashgen.model import read_strands
+    from lashgen.reconstruct.pipeline import run_reconstruction
+    from lashgen.reconstruct.score import score_strands, summary_line
+
+    r0 = resource.getrusage(resource.RUSAGE_SELF)
+    t0 = time.time()
+    strands, report, _ = run_reconstruction(capture, masks=masks, views=views, settings=settings)
+    r1 = resource.getrusage(resource.RUSAGE_SELF)
+    row = {"views": len(report["views"]), "masks": report["masks"], "wall_s": round(time.time() - t0, 2),
+           "cpu_s": round(r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime, 2),
+           "peak_rss_gib": round(r1.ru_maxrss / 2 ** 20, 3),
+           "stages_wall_s": {k: round(v["seconds"], 2) for k, v in report["stages"].items()},
+           "counts": {k: {a: b for a, b in v.items() if a not in ("seconds", "per_view")}
+                      for k, v in report["stages"].items()}}
+    cap = Capture.read(capture)
+    if cap.truth_path is not None:
+        row["scores"] = score_strands(strands, read_strands(cap.truth_path))
+        row["summary"] = summary_line(row["scores"])
+    return row
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("capture", nargs="?")
+    ap.add_argument("--masks", default="truth")
+    ap.add_argument("--synthetic", help="WIDTHxHEIGHT: write a renderer-free capture first (see the docstring)")
+    ap.add_argument("--work", default="/tmp/bench_reconstruct", help="folder of the synthetic capture")
+    ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--settings")
+    ap.add_argument("--views-curve", action="store_true")
+    ap.add_argument("--out")
+    a = ap.parse_args()
+    from lashgen.reconstruct.settings import ReconstructSettings
+
+    settings = ReconstructSettings.load(a.settings)
+    capture = a.capture
+    if a.synthetic:
+        from lashgen.reconstruct.synthetic import write_capture
+        from lashgen.render.rigs import load_rig
+
+        w, h = (int(x) for x in a.synthetic.lower().split("x"))
+        t = time.time()
+        write_capture(a.work, load_rig("capture12").cameras_at(w, h), n_lashes=None, seed=a.seed)
+        print(f"synthetic capture {w}x{h} -> {a.work} ({time.time() - t:.0f} s)", file=sys.stderr)
+        capture = a.work
+    if capture is None:
+        ap.error("give a capture folder or --synthetic")
+    rows = [run(capture, a.masks, None, settings)]
+    print(json.dumps(rows[-1]), flush=True)
+    if a.views_curve:
+        for n, names in SUBSETS.items():
+            rows.append(run(capture, a.masks, names, settings))
+            print(json.dumps(rows[-1]), flush=True)
+    if a.out:
+        from lashgen.fileio import write_json
+
+        write_json(a.out, {"capture": str(capture), "synthetic": a.synthetic, "runs": rows})
+    for r in rows:
+        print(f"{r['views']:>2} views, {r['masks']}: wall {r['wall_s']} s, cpu {r['cpu_s']} s, "
+              f"peak {r['peak_rss_gib']} GiB; {r.get('summary', '')}", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()
