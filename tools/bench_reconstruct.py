@@ -9,7 +9,9 @@ the capture12 rig at WxH (maps and photos drawn from the true strands: exact Gau
 line profiles, no occlusion, no defocus), for timing the native resolution when no
 rendered native capture is at hand. Wall time per stage (seconds), the process's CPU time
 (user + system, both cores) and its peak resident memory (ru_maxrss) are reported;
-``--views-curve`` repeats the run on 2 and 4 of the views (seed Fig. 13).
+``--views-curve`` repeats the run on 2 and 4 of the views (seed Fig. 13). ``--semantic``
+fits the semantic model (``lashgen fit-model``) to the reconstructed and to the true strands
+and compares lash count, mean length and mean curvature per lid.
 """
 
 import argparse
@@ -24,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 SUBSETS = {2: ["cam05", "cam06"], 4: ["cam01", "cam02", "cam09", "cam10"]}
 
 
-def run(capture, masks, views, settings):
+def run(capture, masks, views, settings, keep=False):
     from lashgen.capture.format import Capture
     from lashgen.model import read_strands
     from lashgen.reconstruct.pipeline import run_reconstruction
@@ -44,7 +46,38 @@ def run(capture, masks, views, settings):
     if cap.truth_path is not None:
         row["scores"] = score_strands(strands, read_strands(cap.truth_path))
         row["summary"] = summary_line(row["scores"])
+    if keep:
+        row["strands"] = strands
     return row
+
+
+def semantic(capture, strands, work):
+    """fit-model on the reconstructed and the true strands: per lid count, mean length and
+    mean curvature of the fitted lashes, and the relative differences."""
+    import numpy as np
+
+    from lashgen.capture.format import Capture
+    from lashgen.cli import main as cli
+    from lashgen.fileio import read_json
+    from lashgen.model import write_strands
+
+    cap = Capture.read(capture)
+    work = Path(work)
+    work.mkdir(parents=True, exist_ok=True)
+    write_strands(strands, work / "recon.json")
+    eye = str(cap.path(cap.eye_registered))
+    out = {}
+    for name, src in (("recon", work / "recon.json"), ("truth", cap.path(cap.strands))):
+        assert cli(["fit-model", "--strands", str(src), "--eye", eye, "--out", str(work / f"{name}.params.json")]) == 0
+        lashes = read_json(work / f"{name}.params.report.json")["lashes"]
+        lid = np.array(lashes["eyelid"])
+        out[name] = {l: {"count": int((lid == l).sum()),
+                         "mean_length_mm": float(np.mean(np.array(lashes["length"])[lid == l])),
+                         "mean_curvature": float(np.mean(np.array(lashes["curvature"])[lid == l]))}
+                     for l in ("upper", "lower")}
+    out["relative_difference"] = {l: {k: (out["recon"][l][k] - out["truth"][l][k]) / abs(out["truth"][l][k])
+                                      for k in out["truth"][l]} for l in ("upper", "lower")}
+    return out
 
 
 def main():
@@ -56,6 +89,7 @@ def main():
     ap.add_argument("--seed", type=int, default=3)
     ap.add_argument("--settings")
     ap.add_argument("--views-curve", action="store_true")
+    ap.add_argument("--semantic", action="store_true")
     ap.add_argument("--out")
     a = ap.parse_args()
     from lashgen.reconstruct.settings import ReconstructSettings
@@ -73,7 +107,11 @@ def main():
         capture = a.work
     if capture is None:
         ap.error("give a capture folder or --synthetic")
-    rows = [run(capture, a.masks, None, settings)]
+    rows = [run(capture, a.masks, None, settings, keep=a.semantic)]
+    sem = None
+    if a.semantic:
+        sem = semantic(capture, rows[0].pop("strands"), Path(a.out or "/tmp/bench_reconstruct.json").with_suffix(""))
+        rows[0]["semantic"] = sem
     print(json.dumps(rows[-1]), flush=True)
     if a.views_curve:
         for n, names in SUBSETS.items():

@@ -1,13 +1,14 @@
 """Stage 3: 2D lash growing in each view (seed 3.3 after Beeler 2012), vectorised over
 all lashes of a view at once.
 
-From a seed on a lash's centre line a 2D lash grows both ways in steps of ``step_2d_px``:
+From a seed on a lash's centre line a 2D lash grows both ways in steps of ``step_2d_px``
+(at least 1.5 px):
 among directions inside a cone of full aperture ``cone_2d_deg`` around the current one it
 takes the one whose look-ahead (two steps) has the highest mean probability, then
 re-centres the new node across the lash (probability-weighted centroid of a 7 px
 profile). It stops where the probability falls below ``min_prob_2d``. Two passes: seeds
 at least ``seed_rejection_px`` from any lash already grown (in batches of seeds three
-rejection radii apart), then as many random seeds again without rejection. 2D lashes
+rejection radii apart, until a batch adds under 2 % more lashes), then as many random seeds again without rejection. 2D lashes
 whose mean difference from the orientation map exceeds ``max_angle_diff_deg`` are
 discarded, and so are those shorter than ``min_length_2d_px``."""
 
@@ -123,8 +124,10 @@ def grow_both_ways(prob, theta, seeds, *, cone_deg, step, min_prob, max_steps):
         return []
     t = sample_map(theta, seeds, nearest=True)
     d = np.stack([np.cos(t), np.sin(t)], axis=1)
-    fwd, nf = grow_from(prob, seeds, d, cone_deg=cone_deg, step=step, min_prob=min_prob, max_steps=max_steps)
-    bwd, nb = grow_from(prob, seeds, -d, cone_deg=cone_deg, step=step, min_prob=min_prob, max_steps=max_steps)
+    k = len(seeds)
+    both, nboth = grow_from(prob, np.concatenate([seeds, seeds]), np.concatenate([d, -d]), cone_deg=cone_deg,
+                            step=step, min_prob=min_prob, max_steps=max_steps)  # both ways in one loop
+    fwd, nf, bwd, nb = both[:, :k], nboth[:k], both[:, k:], nboth[k:]
     return [np.concatenate([bwd[1:nb[i], i][::-1], fwd[:nf[i], i]]) for i in range(len(seeds))]
 
 
@@ -149,7 +152,7 @@ def grow_lashes_2d(maps, settings, *, seed=0, index=0):
     cand, _ = ridge_seeds(prob, theta, min_prob=s.seed_prob_2d)
     conf_ok = sample_map(maps.conf, cand, nearest=True) >= 0.25 if len(cand) else np.zeros(0, bool)
     cand = cand[conf_ok]
-    grow = dict(cone_deg=s.cone_2d_deg, step=max(step, 0.5), min_prob=s.min_prob_2d, max_steps=s.max_steps_2d)
+    grow = dict(cone_deg=s.cone_2d_deg, step=max(step, 1.5), min_prob=s.min_prob_2d, max_steps=s.max_steps_2d)
     lines = []
     h, w = prob.shape
     occupied = np.zeros((h, w), np.uint8)
@@ -163,15 +166,19 @@ def grow_lashes_2d(maps, settings, *, seed=0, index=0):
         batch = remaining[np.sort(first)]
         # grown together, accepted in seed order: a seed within the rejection radius of a
         # lash accepted before it (in this batch or an earlier one) is rejected
+        accepted = 0
         for sd, ln in zip(batch, grow_both_ways(prob, theta, batch, **grow)):
             ix, iy = int(sd[0]), int(sd[1])
             if occupied[min(iy, h - 1), min(ix, w - 1)]:
                 continue
             lines.append(ln)
+            accepted += 1
             cv2.polylines(occupied, [np.round(ln - 0.5).astype(np.int32)], False, 1,
                           max(1, int(round(2 * rejection))))
         remaining = remaining[occupied[np.minimum(remaining[:, 1].astype(int), h - 1),
                                        np.minimum(remaining[:, 0].astype(int), w - 1)] == 0]
+        if accepted < 0.02 * len(lines):  # the batches have run dry
+            break
     n_first = len(lines)
     n_second = int(round(s.second_pass_seeds * n_first))
     if n_second and len(cand):

@@ -209,7 +209,7 @@ def confidence(points, directions, *, k=150, chunk=20000):
     out = np.zeros(n)
     for c0 in range(0, n, chunk):
         p = points[c0:c0 + chunk]
-        _, idx = tree.query(p, k=k + 1)
+        _, idx = tree.query(p, k=k + 1, workers=-1)
         idx = idx.reshape(len(p), k + 1)[:, 1:]
         a = affinity(p[:, None, :], directions[c0:c0 + chunk, None, :], points[idx], directions[idx])
         out[c0:c0 + chunk] = a.sum(axis=1) / k
