@@ -63,7 +63,7 @@ def segment_map_score(maps, a, b, *, share, samples=5):
     pts = a[..., None, :] + t[:, None] * (b - a)[..., None, :]
     vals = np.zeros((len(maps),) + a.shape[:-1], np.float32)
     for i, m in enumerate(maps):
-        uv, z = m.camera.project(pts)
+        uv, z = m.project(pts)
         vals[i] = np.where(z > 0, m.sample("prob", uv), 0.0).mean(axis=-1)
     return robust_mean(vals, share)
 

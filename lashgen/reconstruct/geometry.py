@@ -45,7 +45,7 @@ def plane_normals(camera, uv, direction):
     return n / np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
 
 
-def projected_directions(camera, points, directions, *, step=0.05):
+def projected_directions(camera, points, directions, *, step=0.05):  # camera: Camera or ViewMaps
     """Unit 2D image directions of 3D directions at points. (..., 3) -> (..., 2)."""
     uv0, _ = camera.project(points)
     uv1, _ = camera.project(np.asarray(points) + step * np.asarray(directions))
@@ -69,6 +69,16 @@ class ViewMaps:
     conf: np.ndarray | None = None
     source: str = ""
 
+    def project(self, points):
+        """Pixel coordinates (..., 2) and view-axis depth (...) of world points (..., 3),
+        as Camera.project, with the projection matrix computed once."""
+        P = getattr(self, "_P", None)
+        if P is None:
+            P = self._P = self.camera.intrinsics() @ self.camera.world_to_camera()
+        uvw = np.asarray(points, dtype=np.float64) @ P[:, :3].T + P[:, 3]
+        z = uvw[..., 2]
+        return uvw[..., :2] / np.where(np.abs(z) > 1e-12, z, 1e-12)[..., None], z
+
     def sample(self, which, uv, *, nearest=False):
         """Bilinear samples of map ``which`` ('prob', 'theta' ... or an array of the
         crop's shape) at full-image pixel coordinates uv (..., 2); 0 outside."""
@@ -81,17 +91,16 @@ def sample_map(m, uv, *, nearest=False):
     coordinates uv (..., 2); 0 outside the map."""
     uv = np.asarray(uv, dtype=np.float32)
     shape = uv.shape[:-1]
-    flat = uv.reshape(-1, 2) - 0.5
+    flat = uv.reshape(-1, 2) - np.float32(0.5)
     n = len(flat)
     if n == 0:
         return np.zeros(shape, np.float32)
     # cv2.remap takes maps of at most 32767 columns: lay the points out as rows
     cols = min(n, 16384)
-    rows = -(-n // cols)
-    pad = rows * cols - n
-    mx = np.concatenate([flat[:, 0], np.full(pad, -10, np.float32)]).reshape(rows, cols)
-    my = np.concatenate([flat[:, 1], np.full(pad, -10, np.float32)]).reshape(rows, cols)
-    out = cv2.remap(np.ascontiguousarray(m, dtype=np.float32), mx, my,
+    pad = (-n) % cols
+    if pad:
+        flat = np.concatenate([flat, np.full((pad, 2), -10, np.float32)])
+    out = cv2.remap(np.ascontiguousarray(m, dtype=np.float32), flat.reshape(-1, cols, 2), None,
                     cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
                     borderValue=0)
     return out.ravel()[:n].reshape(shape)
@@ -104,7 +113,7 @@ def sample_prob_views(views, points, *, share=1.0):
     pts = np.asarray(points, dtype=np.float64)
     vals = np.zeros((len(views),) + pts.shape[:-1], np.float32)
     for i, v in enumerate(views):
-        uv, z = v.camera.project(pts)
+        uv, z = v.project(pts)
         vals[i] = np.where(z > 0, v.sample("prob", uv), 0.0)
     return robust_mean(vals, share), vals
 

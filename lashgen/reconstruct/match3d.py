@@ -72,7 +72,7 @@ def _view_values(others, dilated, points):
     """(n_views, ...) probability of each other view at world points (...,3)."""
     vals = np.zeros((len(others),) + points.shape[:-1], np.float32)
     for j, v in enumerate(others):
-        uv, z = v.camera.project(points)
+        uv, z = v.project(points)
         m = v.prob if dilated is None else dilated[j]
         vals[j] = np.where(z > 0, v.sample(m, uv), 0.0)
     return vals
@@ -118,7 +118,7 @@ def segment_directions(ref, others, uv, dir2d, points):
     n0 = plane_normals(ref.camera, uv, dir2d)
     m = n0[:, :, None] * n0[:, None, :]
     for v in others:
-        q, z = v.camera.project(points)
+        q, z = v.project(points)
         t = v.sample("theta", q, nearest=True)
         w = v.sample("prob", q) * v.sample("conf", q) * (z > 0)
         nj = plane_normals(v.camera, q, np.stack([np.cos(t), np.sin(t)], -1))
@@ -139,8 +139,8 @@ def verify(others, points, directions, settings):
     err = np.zeros(len(points))
     wsum = np.zeros(len(points))
     for j, v in enumerate(others):
-        q, _ = v.camera.project(points)
-        a2 = projected_directions(v.camera, points, directions)
+        q, _ = v.project(points)
+        a2 = projected_directions(v, points, directions)
         th = v.sample("theta", q, nearest=True)
         e = angle_difference(np.arctan2(a2[:, 1], a2[:, 0]), th)
         err += vals[j] * e
