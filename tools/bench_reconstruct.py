@@ -40,7 +40,8 @@ def run(capture, masks, views, settings, keep=False):
            "cpu_s": round(r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime, 2),
            "peak_rss_gib": round(r1.ru_maxrss / 2 ** 20, 3),
            "stages_wall_s": {k: round(v["seconds"], 2) for k, v in report["stages"].items()},
-           "counts": {k: {a: b for a, b in v.items() if a not in ("seconds", "per_view")}
+           "stages_cpu_s": {k: round(v["cpu_seconds"], 2) for k, v in report["stages"].items()},
+           "counts": {k: {a: b for a, b in v.items() if a not in ("seconds", "cpu_seconds", "per_view")}
                       for k, v in report["stages"].items()}}
     cap = Capture.read(capture)
     if cap.truth_path is not None:

@@ -58,8 +58,9 @@ def unique_segments(centres, directions, *, cell, bins=8):
     if len(centres) == 0:
         return np.zeros(0, int)
     a = np.arctan2(directions[:, 1], directions[:, 0]) % np.pi
-    key = (np.floor(centres[:, 0] / cell).astype(np.int64) * 1_000_003
-           + np.floor(centres[:, 1] / cell).astype(np.int64)) * bins + np.floor(a / np.pi * bins).astype(np.int64) % bins
+    cx = np.floor(centres[:, 0] / cell).astype(np.int64)
+    cy = np.floor(centres[:, 1] / cell).astype(np.int64)
+    key = (cx * 1_000_003 + cy) * bins + np.floor(a / np.pi * bins).astype(np.int64) % bins
     _, first = np.unique(key, return_index=True)
     return np.sort(first)
 

@@ -4,8 +4,8 @@ Per pixel the orientation is the circular mean (on doubled angles) of the filter
 orientations weighted by their squared positive responses: the largest-response filter
 of public hair code, interpolated between the bank's orientations; the confidence is the
 length of that mean resultant (1: one orientation dominates, 0: isotropic), i.e. one
-minus the response-weighted circular variance (see reconstruction-notes.md). Angles are image directions of the strand, in [0, pi), with
-(cos, sin) = (du, dv), v pointing down."""
+minus the response-weighted circular variance (see reconstruction-notes.md). Angles are
+image directions of the strand, in [0, pi), with (cos, sin) = (du, dv), v pointing down."""
 
 import cv2
 import numpy as np

@@ -29,7 +29,7 @@ class Progress:
         self.stage = None
 
     def start(self, stage):
-        self.stage, self.t0 = stage, time.time()
+        self.stage, self.t0, self.c0 = stage, time.time(), time.process_time()
         self(0, 1)
 
     def __call__(self, i, n):
@@ -41,8 +41,10 @@ class Progress:
               file=sys.stderr, flush=True)
 
     def done(self):
+        """Wall seconds of the stage (its CPU seconds, both cores, in ``cpu``)."""
         if not self.quiet:
             print(file=sys.stderr)
+        self.cpu = time.process_time() - self.c0
         return time.time() - self.t0
 
 
@@ -103,7 +105,8 @@ def run_reconstruction(capture_dir, *, masks="builtin", views=None, settings=Non
     loaded = [cap.load_view(v, repeats=False) if need else v for v in selected]
     vmaps, source = maps_mod.probability_maps(cap, loaded, masks, anchors=anchors, settings=s, progress=prog)
     report["masks"] = source
-    report["stages"]["maps"] = {"seconds": prog.done(), "roi_pixels": int(sum(m.prob.size for m in vmaps)),
+    report["stages"]["maps"] = {"seconds": prog.done(), "cpu_seconds": prog.cpu,
+                                "roi_pixels": int(sum(m.prob.size for m in vmaps)),
                                 "image_pixels": int(sum(v.camera.width * v.camera.height for v in selected))}
 
     # 3: 2D growing
@@ -114,7 +117,8 @@ def run_reconstruction(capture_dir, *, masks="builtin", views=None, settings=Non
         lashes2d.append(l2)
         c2.append(c)
         prog(i + 1, len(vmaps))
-    report["stages"]["grow2d"] = {"seconds": prog.done(), "lashes_2d": int(sum(c["kept"] for c in c2)),
+    report["stages"]["grow2d"] = {"seconds": prog.done(), "cpu_seconds": prog.cpu,
+                                  "lashes_2d": int(sum(c["kept"] for c in c2)),
                                   "per_view": c2}
 
     # 4: 3D segment matching, confidence
@@ -134,13 +138,14 @@ def run_reconstruction(capture_dir, *, masks="builtin", views=None, settings=Non
     cloud.confidence = match3d.confidence(cloud.points, cloud.directions, k=s.confidence_k)
     raw_cloud = cloud
     cloud = cloud.subset(cloud.confidence >= s.min_confidence)
-    report["stages"]["match3d"] = {"seconds": prog.done(), "segments": int(sum(c["segments"] for c in c4)),
+    report["stages"]["match3d"] = {"seconds": prog.done(), "cpu_seconds": prog.cpu,
+                                   "segments": int(sum(c["segments"] for c in c4)),
                                    "points": len(raw_cloud), "points_confident": len(cloud)}
 
     # 5: 3D growing
     prog.start("grow3d")
     raw, c5 = grow3d.grow_lashes_3d(cloud, s, progress=prog)
-    report["stages"]["grow3d"] = {"seconds": prog.done(), **c5}
+    report["stages"]["grow3d"] = {"seconds": prog.done(), "cpu_seconds": prog.cpu, **c5}
 
     # 6: filters
     prog.start("filters")
@@ -164,8 +169,9 @@ def run_reconstruction(capture_dir, *, masks="builtin", views=None, settings=Non
     counts["upper"] = len(strands.by_lid("upper"))
     counts["lower"] = len(strands.by_lid("lower"))
     prog(4, 4)
-    report["stages"]["filters"] = {"seconds": prog.done(), **counts}
+    report["stages"]["filters"] = {"seconds": prog.done(), "cpu_seconds": prog.cpu, **counts}
     report["seconds"] = time.time() - t_all
+    report["cpu_seconds"] = sum(v["cpu_seconds"] for v in report["stages"].values())
     debug = {"maps": vmaps, "lashes2d": lashes2d, "cloud": raw_cloud, "raw": raw, "final": lines}
     return strands, report, debug
 

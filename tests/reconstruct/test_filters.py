@@ -33,8 +33,8 @@ def test_ends_grow_back_through_the_maps():
     grown, added = filters.extend_ends(cut, maps, s)
     assert added > 0
     for g, p in zip(grown, pts):
-        full = filters.polyline_length(p)
-        assert filters.polyline_length(g) > filters.polyline_length(p[3:12]) + 0.3 * (full - filters.polyline_length(p[3:12]))
+        full, cut_len = filters.polyline_length(p), filters.polyline_length(p[3:12])
+        assert filters.polyline_length(g) > cut_len + 0.3 * (full - cut_len)
         assert filters.polyline_length(g) < 1.15 * full
 
 
