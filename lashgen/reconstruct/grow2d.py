@@ -9,8 +9,9 @@ re-centres the new node across the lash (probability-weighted centroid of a 7 px
 profile). It stops where the probability falls below ``min_prob_2d``. Two passes: seeds
 at least ``seed_rejection_px`` from any lash already grown (in batches of seeds three
 rejection radii apart, until a batch adds under 2 % more lashes), then as many random
-seeds again without rejection. 2D lashes whose mean difference from the orientation map exceeds ``max_angle_diff_deg`` are
-discarded, and so are those shorter than ``min_length_2d_px``."""
+seeds again without rejection. 2D lashes whose mean difference from the orientation map
+exceeds ``max_angle_diff_deg`` are discarded, and so are those shorter than
+``min_length_2d_px``."""
 
 from dataclasses import dataclass
 
