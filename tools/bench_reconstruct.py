@@ -52,6 +52,38 @@ def run(capture, masks, views, settings, keep=False):
     return row
 
 
+def probe(capture, masks, view, settings):
+    """CPU seconds of the per-view stages on one view (maps and orientation of every view,
+    2D growing and matching of ``view`` against all others) and the peak memory: the
+    per-view cost of a capture too slow to run whole here."""
+    import cv2
+    import numpy as np
+
+    from lashgen.capture.format import Capture
+    from lashgen.reconstruct import grow2d, maps as maps_mod, match3d
+    from lashgen.reconstruct.pipeline import load_eye_areas
+
+    cap = Capture.read(capture)
+    areas = load_eye_areas(cap)
+    anchors = np.concatenate([areas[lid].vertices for lid in ("upper", "lower")])
+    views = cap.views if masks != "builtin" else cap.load_views(repeats=False)
+    c = time.process_time()
+    vm, _ = maps_mod.probability_maps(cap, views, masks, anchors=anchors, settings=settings)
+    row = {"views": len(vm), "maps_all_views_cpu_s": round(time.process_time() - c, 2)}
+    i = [m.name for m in vm].index(view)
+    c = time.process_time()
+    l2, counts = grow2d.grow_lashes_2d(vm[i], settings, index=i)
+    row["grow2d_one_view_cpu_s"] = round(time.process_time() - c, 2)
+    c = time.process_time()
+    dil = [cv2.dilate(m.prob, np.ones((5, 5), np.uint8)) for m in vm]
+    cloud, mc = match3d.match_view(i, vm, l2, match3d.depth_range(vm[i].camera, anchors, settings.roi_margin_mm),
+                                   settings, dilated=dil)
+    row["match_one_view_cpu_s"] = round(time.process_time() - c, 2)
+    row.update(lashes_2d=counts["kept"], segments=mc["segments"], points=mc["matched"],
+               peak_rss_gib=round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2 ** 20, 3))
+    return row
+
+
 def semantic(capture, strands, work):
     """fit-model on the reconstructed and the true strands: per lid count, mean length and
     mean curvature of the fitted lashes, and the relative differences."""
@@ -91,6 +123,7 @@ def main():
     ap.add_argument("--settings")
     ap.add_argument("--views-curve", action="store_true")
     ap.add_argument("--semantic", action="store_true")
+    ap.add_argument("--probe-view", help="only time the per-view stages on this view (see probe())")
     ap.add_argument("--out")
     a = ap.parse_args()
     from lashgen.reconstruct.settings import ReconstructSettings
@@ -108,6 +141,14 @@ def main():
         capture = a.work
     if capture is None:
         ap.error("give a capture folder or --synthetic")
+    if a.probe_view:
+        row = probe(capture, a.masks, a.probe_view, settings)
+        print(json.dumps(row), flush=True)
+        if a.out:
+            from lashgen.fileio import write_json
+
+            write_json(a.out, {"capture": str(capture), "synthetic": a.synthetic, "probe": row})
+        return
     rows = [run(capture, a.masks, None, settings, keep=a.semantic)]
     sem = None
     if a.semantic:
