@@ -22,12 +22,15 @@ def _draw_lines(img, lines, camera, colour, scale):
         cv2.polylines(img, [np.round(uv * scale).astype(np.int32)], False, colour, 1, cv2.LINE_AA)
 
 
-def write_debug(out_dir, cap, dbg, *, scale=0.5, min_confidence=0.2):
+def write_debug(out_dir, cap, dbg, *, scale=None, min_confidence=0.2):
+    """The pictures (see the module docstring), at ``scale`` (default: at most 1024 px wide)."""
     from lashgen.image import write_png
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     maps = dbg["maps"]
+    if scale is None:
+        scale = min(1.0, 1024.0 / maps[0].camera.width)
     names = {m.name for m in maps}
     views = [v for v in cap.views if v.name in names]
     for v, m, l2 in zip(views, maps, dbg["lashes2d"]):
