@@ -1,6 +1,7 @@
 """``--debug DIR`` pictures of a reconstruction (PNG): per view the 2D lashes over the
 photo (views_<view>.png), the directional point cloud coloured by confidence projected
-on the first view (cloud.png, seed Fig. 5: all points | points >= the threshold), the raw
+on the first view (cloud.png, seed Fig. 5: all points | points >= the threshold; the cloud
+itself in cloud.npz), the raw
 and the filtered 3D lashes projected on the first view (lashes.png, seed Fig. 6)."""
 
 from pathlib import Path
@@ -52,6 +53,8 @@ def write_debug(out_dir, cap, dbg, *, scale=None, min_confidence=0.2):
         img[pix[ok, 1], pix[ok, 0]] = col[ok]
         panels.append(img)
     write_png(out / "cloud.png", np.concatenate(panels, axis=1)[..., ::-1].copy())
+    np.savez_compressed(out / "cloud.npz", points=cloud.points, directions=cloud.directions,
+                        confidence=cloud.confidence, score=cloud.score, view=cloud.view)
     panels = []
     for lines in (dbg["raw"], dbg["final"]):
         img = base.copy()
