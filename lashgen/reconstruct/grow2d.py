@@ -21,7 +21,6 @@ import numpy as np
 from lashgen.reconstruct.geometry import sample_map
 from lashgen.reconstruct.orientation import angle_difference
 
-STREAM = 31  # rng stream of the second pass's seeds
 
 
 @dataclass
@@ -183,7 +182,9 @@ def grow_lashes_2d(maps, settings, *, seed=0, index=0):
     n_first = len(lines)
     n_second = int(round(s.second_pass_seeds * n_first))
     if n_second and len(cand):
-        rng = np.random.default_rng([int(seed), STREAM, int(index)])
+        from lashgen.seeds import stream
+
+        rng = stream(int(seed), "reconstruct.seeds_2d", int(index))
         pick = rng.choice(len(cand), size=min(n_second, len(cand)), replace=False)
         lines.extend(grow_both_ways(prob, theta, cand[np.sort(pick)], **grow))
     max_err = np.radians(s.max_angle_diff_deg)

@@ -16,10 +16,11 @@ import time
 
 import numpy as np
 
-from lashgen.eye import Morphology, build_eye_region
+from lashgen.eye import APERTURES, Morphology, build_eye_region
 from lashgen.fileio import atomic_write_text
 from lashgen.model import default_prior, load_prior, sample_lashes
 from lashgen.camera import Camera, look_at
+from lashgen.seeds import stream
 
 FILES = {  # manifest key -> (folder, extension)
     "image": ("images", ".png"),
@@ -67,13 +68,17 @@ def draw_spec(config, seed, index):
     (config, seed, index)."""
     from lashgen.render.rigs import load_rig
 
-    rng = np.random.default_rng([int(seed), int(index)])
+    rng = stream(seed, "synth.sample", index)
     prior = default_prior() if config["person"]["prior"] is None else load_prior(config["person"]["prior"])
     params = prior.random_person(rng)
     e = config["eye"]
     u = rng.random()
-    aperture = 1.0 - 0.15 * rng.random() if u < e["open"] else (0.5 + 0.1 * rng.normal()) \
-        if u < e["open"] + e["half_closed"] else 0.0
+    if u < e["open"]:
+        aperture = _u(rng, e["open_aperture"])
+    elif u < e["open"] + e["half_closed"]:
+        aperture = e["half_closed_aperture"] + e["half_closed_aperture_sd"] * rng.normal()
+    else:
+        aperture = APERTURES["closed"]
     morph = Morphology(fissure_width=_u(rng, e["fissure_width"]), fissure_height=_u(rng, e["fissure_height"]),
                        canthal_tilt=_u(rng, e["canthal_tilt"]), aperture=float(np.clip(aperture, 0, 1)),
                        pupil_radius=_u(rng, e["pupil_radius"]), side="left" if rng.random() < e["left"] else "right")
@@ -166,7 +171,7 @@ def render_spec(spec, config, out_dir, *, timings=None, eye=None, flat=False):
     pts, _ = lashes.curves(LASH_SAMPLES)
     vis, uv, depth = point_visibility(mi, scene, info, cam, pts)
     t3 = time.perf_counter()
-    rng = np.random.default_rng([spec.seed, spec.index, 1])
+    rng = stream(spec.seed, "synth.sensor_noise", spec.index)
     exposed = linear * auto_exposure(linear) * 2.0 ** spec.exposure_ev
     noisy = add_sensor_noise(exposed, rng, full_well=spec.full_well, read_noise=spec.read_noise)
     paths = sample_paths(out_dir, spec.index, linear=img["exr"], flat=flat)
