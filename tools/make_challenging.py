@@ -14,6 +14,7 @@ import numpy as np
 
 from lashgen.fileio import write_json
 from lashgen.model import default_prior
+from lashgen.seeds import stream
 
 
 def scaled(profile, factor=None, offset=None, value=None):
@@ -57,12 +58,12 @@ def main():
     ap.add_argument("--out", default="scenes/challenging")
     ap.add_argument("--dark-seeds", type=int, nargs=2, default=[100, 300])
     a = ap.parse_args()
-    base = default_prior().random_person(np.random.default_rng([a.seed, 12])).to_dict()
+    base = default_prior().random_person(stream(a.seed, "capture.person")).to_dict()
     out = Path(a.out)
     for name, params in cases(base).items():
         write_json(out / f"{name}.params.json", {"version": base.get("version", 1), **params})
         print(f"wrote {out / f'{name}.params.json'}")
-    tones = [(np.random.default_rng([s, 14]).uniform(0, 0.8), s) for s in range(*a.dark_seeds)]
+    tones = [(stream(s, "capture.look").uniform(0, 0.8), s) for s in range(*a.dark_seeds)]
     tone, seed = max(tones)
     print(f"darkest skin: capture seed {seed} (skin tone {tone:.3f} of 0..0.8)")
 
