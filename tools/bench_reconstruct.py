@@ -9,7 +9,8 @@ the capture12 rig at WxH (maps and photos drawn from the true strands: exact Gau
 line profiles, no occlusion, no defocus), for timing the native resolution when no
 rendered native capture is at hand. Wall time per stage (seconds), the process's CPU time
 (user + system, both cores) and its peak resident memory (ru_maxrss) are reported;
-``--views-curve`` repeats the run on 2 and 4 of the views (seed Fig. 13). ``--semantic``
+``--regrow cloud.npz --set '{"cone_3d_deg": 27}' ...`` reruns 3D growing and filters on
+a saved cloud with changed settings. ``--views-curve`` repeats the run on 2 and 4 of the views (seed Fig. 13). ``--semantic``
 fits the semantic model (``lashgen fit-model``) to the reconstructed and to the true strands
 and compares lash count, mean length and mean curvature per lid.
 """
@@ -84,6 +85,40 @@ def probe(capture, masks, view, settings):
     return row
 
 
+def regrow(capture, cloud_file, spec):
+    """3D growing and filters rerun on a saved cloud (``--debug`` writes cloud.npz) with
+    the settings changed by ``spec`` (a JSON object of fields); truth masks for the end
+    growing. Returns the scores' summary line."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from lashgen.capture.format import Capture
+    from lashgen.model import Strand, Strands, read_strands
+    from lashgen.reconstruct import filters, grow3d, maps as maps_mod
+    from lashgen.reconstruct.match3d import PointCloud
+    from lashgen.reconstruct.pipeline import load_eye_areas
+    from lashgen.reconstruct.settings import ReconstructSettings
+    from lashgen.reconstruct.score import score_strands, summary_line
+
+    cap = Capture.read(capture)
+    z = np.load(cloud_file)
+    cloud = PointCloud(z["points"], z["directions"], z["score"], z["view"], z["confidence"])
+    s = replace(ReconstructSettings(), **json.loads(spec))
+    areas = load_eye_areas(cap)
+    anchors = np.concatenate([areas[lid].vertices for lid in ("upper", "lower")])
+    vm, _ = maps_mod.probability_maps(cap, cap.views, "truth", anchors=anchors, settings=s)
+    raw, _ = grow3d.grow_lashes_3d(cloud.subset(cloud.confidence >= s.min_confidence), s)
+    ln, _, rd = filters.orient_to_roots(raw, areas)
+    length = np.array([filters.polyline_length(x) for x in ln])
+    ln = [x for x, k in zip(ln, (length >= s.min_length_mm) & (rd <= s.max_root_distance_mm)) if k]
+    ln, _ = filters.extend_ends(ln, vm, s)
+    ln = [ln[i] for i in filters.remove_duplicates(ln, threshold=s.duplicate_mm)]
+    ln, lids, _ = filters.orient_to_roots(ln, areas)
+    strands = Strands([Strand(lid, filters.resample(x, s.output_spacing_mm)) for x, lid in zip(ln, lids)])
+    return summary_line(score_strands(strands, read_strands(cap.truth_path)))
+
+
 def semantic(capture, strands, work):
     """fit-model on the reconstructed and the true strands: per lid count, mean length and
     mean curvature of the fitted lashes, and the relative differences."""
@@ -124,6 +159,8 @@ def main():
     ap.add_argument("--views-curve", action="store_true")
     ap.add_argument("--semantic", action="store_true")
     ap.add_argument("--probe-view", help="only time the per-view stages on this view (see probe())")
+    ap.add_argument("--regrow", help="cloud.npz of a --debug run: rerun 3D growing and filters on it (see regrow())")
+    ap.add_argument("--set", nargs="*", default=["{}"], help="with --regrow: JSON objects of changed settings")
     ap.add_argument("--out")
     a = ap.parse_args()
     from lashgen.reconstruct.settings import ReconstructSettings
@@ -141,6 +178,10 @@ def main():
         capture = a.work
     if capture is None:
         ap.error("give a capture folder or --synthetic")
+    if a.regrow:
+        for spec in a.set:
+            print(f"{spec}: {regrow(capture, a.regrow, spec)}", flush=True)
+        return
     if a.probe_view:
         row = probe(capture, a.masks, a.probe_view, settings)
         print(json.dumps(row), flush=True)
