@@ -323,6 +323,9 @@ def build_parser():
     from lashgen.segment import commands as segment_commands
 
     estimate_commands.register(sub, eye_help)
+    from lashgen.reconstruct import commands as reconstruct_commands
+
+    reconstruct_commands.register(sub, eye_help)
     from lashgen.edit import commands as edit_commands
 
     edit_commands.register(sub, eye_help)
