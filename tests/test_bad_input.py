@@ -192,6 +192,62 @@ CASES = {
 }
 
 
+
+# the other commands: every one refuses its bad inputs in one line
+GOOD_STRANDS = json.dumps(_strands([[0, 0, 12], [0, 1, 13]]))
+CASES.update({
+    "eye out through a file": ({"f.txt": "keep"}, ["eye", "--out", "{d}/f.txt/eye.obj"], 2, r"f\.txt is a file"),
+    "eye bad morphology": ({"m.json": "{"}, ["eye", "--eye", "{d}/m.json", "--out", "{d}/e.obj"], 2,
+                           r"m\.json: not valid JSON"),
+    "render bad params": ({"p.json": b"\xff"}, ["render", "--params", "{d}/p.json", "--out", "{d}/r"], 2,
+                          r"p\.json: not a UTF-8 text parameter file"),
+    "render width 0": ({}, ["render", "--out", "{d}/r", "--width", "0"], 2, r"--width: 0 is outside"),
+    "render unknown rig": ({}, ["render", "--out", "{d}/r", "--rig", "{d}/none.json"], 2, r"none\.json"),
+    "capture spp 0": ({}, ["capture", "--out", "{d}/c", "--spp", "0"], 2, r"--spp: 0 is outside"),
+    "capture bad resolution": ({}, ["capture", "--out", "{d}/c", "--resolution", "big"], 2, r"resolution"),
+    "capture bad params": ({"p.json": "[]"}, ["capture", "--out", "{d}/c", "--params", "{d}/p.json"], 2,
+                           r"p\.json: a parameter file holds"),
+    "fit-appearance iterations -1": ({}, ["fit-appearance", "{d}", "--out", "{d}/f.json", "--iterations", "-1"], 2,
+                                     r"--iterations: -1 is outside"),
+    "fit-appearance pixel fraction 2": ({}, ["fit-appearance", "{d}", "--out", "{d}/f.json", "--pixel-fraction", "2"],
+                                        2, r"--pixel-fraction: 2 is outside"),
+    "calibrate bad params": ({"p.json": "{}"}, ["calibrate", "--params", "{d}/p.json", "--out", "{d}/prior.json"], 2,
+                             r"p\.json: version: None is not supported"),
+    "stats bad strands": ({"s.json": "[1]"}, ["stats", "--strands", "{d}/s.json", "--out", "{d}/st"], 2,
+                          r"s\.json: a strands file holds a JSON object"),
+    "transfer bad target eye": ({"s.json": GOOD_STRANDS, "m.json": json.dumps({"fissure_width": 1})},
+                                ["transfer", "--strands", "{d}/s.json", "--to-eye", "{d}/m.json", "--out", "{d}/t.json"],
+                                2, r"m\.json: fissure_width: 1 is outside"),
+    "resample seeds -1": ({"s.json": GOOD_STRANDS}, ["resample", "--strands", "{d}/s.json", "--out-dir", "{d}/o",
+                                                     "--seeds", "-1"], 2, r"--seeds: -1 is outside"),
+    "reconstruct no capture": ({}, ["reconstruct", "{d}", "--out", "{d}/r.json"], 2, r"capture\.json: capture file not found"),
+    "reconstruct bad settings": ({"capture.json": _capture([{"name": "a", "width": 10, "height": 10, "fov": 30,
+                                                             "to_world": EYE4, "image": "x.png"}]),
+                                  "s.json": json.dumps({"no_such_setting": 1})},
+                                 ["reconstruct", "{d}", "--out", "{d}/r.json", "--settings", "{d}/s.json"], 2,
+                                 r"s\.json: no_such_setting: unknown setting"),
+    "score-strands not strands": ({"a.json": GOOD_STRANDS, "b.json": "{\"version\": 7}"},
+                                  ["score-strands", "{d}/a.json", "{d}/b.json"], 2, r"b\.json: version: 7 is not supported"),
+    "export no input": ({"s.json": "[]"}, ["export", "--strands", "{d}/s.json", "--out", "{d}/x.usda"], 2,
+                        r"s\.json: a strands file holds a JSON object"),
+    "export out is a folder": ({"dir/x": "x"}, ["export", "--out", "{d}/dir"], 2, r"--out: .*dir: use one of \.json"),
+    "export-dataset not a dataset": ({"x.txt": "x"}, ["export-dataset", "{d}", "--format", "coco", "--out", "{d}/o"],
+                                     2, r"manifest"),
+    "export-dataset bad format": ({}, ["export-dataset", "{d}", "--format", "voc", "--out", "{d}/o"], 2,
+                                  r"--format: invalid choice: 'voc'"),
+    "train-segmenter not a dataset": ({"x.txt": "x"}, ["train-segmenter", "--data", "{d}", "--out", "{d}/m.onnx"], 2,
+                                      r"manifest"),
+    "segment model not a model": ({"m.onnx": b"not onnx", "i.png": b"not png"},
+                                  ["segment", "{d}/i.png", "--out", "{d}/o", "--model", "{d}/m.onnx"], 2,
+                                  r"m\.onnx: not an ONNX model"),
+    "segment image unreadable": ({"i.png": b"not png"}, ["segment", "{d}/i.png", "--out", "{d}/o"], 2, r"i\.png"),
+    "eval-segmenter not a dataset": ({"x.txt": "x"}, ["eval-segmenter", "{d}/x.onnx", "{d}"], 2, r"x\.onnx: model file not found"),
+    "edit bad params": ({"p.json": "{"}, ["edit", "--params", "{d}/p.json", "--no-browser", "--no-preview"], 2,
+                        r"p\.json: not valid JSON"),
+    "edit port out of range": ({}, ["edit", "--port", "70000", "--no-browser"], 2, r"--port: 70000 is outside"),
+})
+
+
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_bad_input_is_one_line_and_damages_nothing(name, tmp_path, capsys):
     files, argv, status, pattern = CASES[name]
