@@ -41,6 +41,7 @@ STREAMS: dict[str, Stream] = {
     "capture.photo": Stream(300, ("view",), "Mitsuba seed of a view's photo"),
     "capture.repeat": Stream(301, ("view",), "Mitsuba seed of a view's second shot"),
     "capture.background": Stream(302, ("view",), "Mitsuba seed of a view's truth background"),
+    "capture.labels": Stream(303, ("view",), "label-pass seed of a view's truth matte and instances"),
     # appearance/ (5 and 17 kept from before)
     "appearance.subsets": Stream(5, (), "views and pixel shares drawn per iteration"),
     "appearance.edge": Stream(17, (), "points sampled along the lashes for the radius gradient"),
@@ -66,7 +67,9 @@ STREAMS: dict[str, Stream] = {
     "synth.sample": Stream(400, ("index",), "everything drawn about a sample: person, eye, look, camera, "
                                             "lights, exposure, lash and render seeds"),
     "synth.sensor_noise": Stream(401, ("index",), "a sample's sensor noise"),
-    # synth/ 400-499, model/ 500-599, estimate/ 600-699, eye/ 700-799
+    # reconstruct/
+    "reconstruct.seeds_2d": Stream(800, ("view",), "second-pass seeds of the 2D lash growing"),
+    # synth/ 400-499, model/ 500-599, estimate/ 600-699, eye/ 700-799, reconstruct/ 800-899
 }
 
 

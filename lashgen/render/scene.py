@@ -362,7 +362,7 @@ def sensor_dict(mi, camera, *, spp, sampler="independent", seed=0):
 
 def build_scene(mi, eye, lashes, cameras, lights, look, *, spp=64, max_depth=8, light_scale=1.0,
                 include_eye=True, include_lashes=True, hide_emitters=False, target=None, workdir=None,
-                stand_in_eye=None, sentinel_at=None):
+                stand_in_eye=None, sentinel_at=None, sampler="independent", rr_depth=5):
     """Build the Mitsuba scene. Returns (scene, SceneInfo).
 
     eye : EyeRegion, rendered with its textured materials (may be None with stand_in_eye or
@@ -376,6 +376,8 @@ def build_scene(mi, eye, lashes, cameras, lights, look, *, spp=64, max_depth=8, 
         instead of the eye's textured meshes
     sentinel_at : (3,) mm, where the sentinel curve sits (a point no ray reaches); default
         the eyeball's centre, inside the opaque globe
+    sampler, rr_depth : the sensors' sampler (independent, stratified, multijitter, orthogonal,
+        ldsampler) and the path depth where Russian roulette starts
     workdir : folder for the curve file (kept); default a temporary folder removed once the
         scene is loaded
     """
@@ -389,9 +391,9 @@ def build_scene(mi, eye, lashes, cameras, lights, look, *, spp=64, max_depth=8, 
         os.makedirs(workdir, exist_ok=True)
     with (nullcontext(workdir) if workdir is not None else tempfile.TemporaryDirectory(prefix="lashgen-")) as work:
         scene = {"type": "scene", "integrator": {"type": "path", "max_depth": int(max_depth),
-                                                 "hide_emitters": bool(hide_emitters)}}
+                                                 "rr_depth": int(rr_depth), "hide_emitters": bool(hide_emitters)}}
         for i, cam in enumerate(cameras):
-            scene[f"sensor_{i:02d}"] = sensor_dict(mi, cam, spp=spp)
+            scene[f"sensor_{i:02d}"] = sensor_dict(mi, cam, spp=spp, sampler=sampler)
         scene.update(light_dicts(mi, lights, target, scale=light_scale))
         info = SceneInfo(tmpdir=workdir or "")
         if stand_in_eye is not None:

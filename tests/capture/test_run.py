@@ -12,6 +12,7 @@ from lashgen.eye import load_eye
 from lashgen.model import read_strands
 from lashgen.camera import Camera
 from lashgen.image import read_exr, read_png
+from lashgen.synth.sample import read_meta
 
 
 def test_capture_writes_views_geometry_and_truth(tmp_path):
@@ -34,6 +35,16 @@ def test_capture_writes_views_geometry_and_truth(tmp_path):
     uv, z = cam.project(np.concatenate([s.points for s in geo.lashes]))
     assert (z > 0).all() and ((uv >= 0) & (uv < [96, 72])).all(axis=1).mean() > 0.9
     assert len(load_eye(out / cap["eye_registered"]).implantation) == 2
+    # the label pass's truth matte and instance ids per view, readable through Capture
+    from lashgen.capture.format import Capture
+
+    c = Capture.read(out)
+    for v in c.views:
+        matte = c.truth_matte(v)
+        inst = read_png(out / v.truth_instances_file)
+        assert matte.shape == inst.shape == (72, 96) and inst.dtype == np.uint16
+        assert matte.max() > 0.5 and inst.max() <= len(truth)
+        assert ((inst > 0) <= (matte > 0)).all()  # ids only where there is lash coverage
 
 
 def test_render_one_image_with_labels(tmp_path):
@@ -44,7 +55,7 @@ def test_render_one_image_with_labels(tmp_path):
     image, matte = read_png(out / "image.png"), read_png(out / "matte.png")
     ids, classes = read_png(out / "instances.png"), read_png(out / "classes.png")
     depth = read_exr(out / "depth.exr")["Z"]
-    meta = json.loads((out / "meta.json").read_text())
+    meta = read_meta(out / "meta.json.gz")
     assert image.shape == (60, 80, 3) and matte.shape == ids.shape == classes.shape == depth.shape == (60, 80)
     assert len(meta["lashes"]) == 215  # the default person
     assert ids.max() <= 215 and (ids > 0).sum() > 20
