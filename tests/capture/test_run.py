@@ -70,8 +70,8 @@ def test_render_one_image_with_labels(tmp_path):
     # the meta's 2D keypoints and depths are the camera's projection of the 3D centre lines
     for lash in meta["lashes"][::20]:
         uv, z = cam.project(np.array(lash["centerline"]["points_mm"]))
-        assert np.allclose(lash["centerline"]["xy"], uv, atol=2e-3)
-        assert np.allclose(lash["root"]["xy"], uv[0], atol=2e-3) and lash["root"]["depth"] == pytest.approx(z[0], abs=1e-3)
+        assert np.allclose(lash["centerline"]["xy"], uv, atol=0.006)  # stored to 0.01 px
+        assert np.allclose(lash["root"]["xy"], uv[0], atol=0.006) and lash["root"]["depth"] == pytest.approx(z[0], rel=1e-5)
 
 
 @pytest.fixture(scope="module")
