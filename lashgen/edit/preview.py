@@ -51,9 +51,8 @@ class _Scenes:
         self.eyes = {key: (eye, shapes)}  # one eye at a time
 
     def scene(self, key, lashes):
-        from lashgen.render.scene import LASH_SAMPLES, lash_bsdf, lash_segment_colours, sensor_dict, \
-            write_lash_curves
-        import numpy as np
+        from lashgen.render.scene import (LASH_SHAPE_ID, SceneInfo, lash_bsdf, lash_curves, sensor_dict,
+                                          sentinel_curve, write_lash_curves)
 
         mi = self.mi
         eye, shapes = self.eyes[key]
@@ -62,11 +61,14 @@ class _Scenes:
         d.update(self.emitters)
         d.update(shapes)
         if len(lashes):
+            # the lashes as build_scene writes them (curve file, sentinel, colour rows); the eye's
+            # shapes are the cached ones, so an edit rebuilds only the lashes
+            curves = lash_curves(lashes, self.look)
+            info = SceneInfo(sentinel=sentinel_curve(eye.eyeball_center, curves.control_points.shape[1]))
             path = os.path.join(self.workdir, "lashes.txt")
-            write_lash_curves(lashes, path, sentinel=eye.eyeball_center)
-            rows = lash_segment_colours(lashes, self.look)
-            rows = np.concatenate([rows, np.repeat(rows[-1:], LASH_SAMPLES - 1, axis=0)])
-            d["lashes"] = {"type": "bsplinecurve", "filename": path, "bsdf": lash_bsdf(mi, self.look, rows)}
+            write_lash_curves(curves, path, sentinel=info.sentinel)
+            d[LASH_SHAPE_ID] = {"type": "bsplinecurve", "filename": path,
+                                "bsdf": lash_bsdf(mi, self.look, info.texture_rows(curves.rows))}
         return mi.load_dict(d)
 
 
