@@ -157,7 +157,12 @@ def read_usd(path):
     path = Path(path)
     pxr = _pxr(path)
     Usd, UsdGeom = pxr.Usd, pxr.UsdGeom
-    stage = Usd.Stage.Open(str(path))
+    try:
+        stage = Usd.Stage.Open(str(path))
+    except Exception as e:  # pxr raises its own Tf.ErrorException on files it cannot parse
+        first = " ".join(str(e).split())
+        reason = first.rsplit(" : ", 1)[-1].strip("' ")[:160]
+        raise LashgenError(f"{path}: not a USD file usd-core can read ({reason})") from None
     if stage is None:
         raise LashgenError(f"{path}: cannot open USD stage")
     scale = UsdGeom.GetStageMetersPerUnit(stage) * 1000.0  # to mm
