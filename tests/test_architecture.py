@@ -111,3 +111,21 @@ def test_renderer_free_code_never_imports_a_renderer(path):
         assert parts[0] not in RENDERERS, f"{path.relative_to(ROOT)} imports {module}"
         assert parts[:2] != ["lashgen", "render"], f"{path.relative_to(ROOT)} imports {module}"
         assert parts[:3] != ["lashgen", "capture", "run"], f"{path.relative_to(ROOT)} imports {module}"
+
+
+def test_every_package_and_its_data_is_installed():
+    """pyproject's package list names every package folder, so a non-editable install (the
+    README's first command) holds them all, and every data folder is in package-data."""
+    import tomllib
+
+    cfg = tomllib.loads((ROOT.parent / "pyproject.toml").read_text())["tool"]["setuptools"]
+    listed = set(cfg["packages"])
+    folders = {".".join(("lashgen",) + p.relative_to(ROOT).parts) for p in ROOT.rglob("*")
+               if p.is_dir() and any(p.glob("*.py")) and "__pycache__" not in p.parts}
+    assert folders <= listed, f"add {sorted(folders - listed)} to [tool.setuptools] packages in pyproject.toml"
+    for folder in folders:
+        assert (ROOT.parent / folder.replace(".", "/") / "__init__.py").exists(), f"{folder} has no __init__.py"
+    data = cfg["package-data"]
+    for sub in (ROOT.parent / "scenes").iterdir():
+        if sub.is_dir() and any(sub.glob("*.json")):
+            assert f"{sub.name}/*.json" in data["lashgen.scenes"], f"scenes/{sub.name} is not in package-data"
