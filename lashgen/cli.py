@@ -8,7 +8,7 @@ from pathlib import Path
 from lashgen.errors import LashgenError
 from lashgen.fileio import pretty_json
 from lashgen.model.params import LASH_MODELS
-from lashgen.validate import count_option, integer_option, number_option, seed_option
+from lashgen.validate import count_option, image_size, integer_option, number_option, seed_option
 
 
 def _eye(args):
@@ -74,13 +74,7 @@ def cmd_eye(args):
 
 
 def _resolution(text):
-    try:
-        w, h = (int(x) for x in text.lower().split("x"))
-        if w < 16 or h < 16:
-            raise ValueError
-        return w, h
-    except ValueError:
-        raise LashgenError(f"--resolution: {text!r} must be WIDTHxHEIGHT, each >= 16 (e.g. 640x480)") from None
+    return image_size(text, "--resolution")
 
 
 def _synth_config(args):

@@ -89,6 +89,17 @@ def inside(root, relative, where):
     return full
 
 
+def image_size(text, option, *, example="640x480", minimum=16):
+    """(width, height) from a WIDTHxHEIGHT option value, each >= ``minimum`` pixels."""
+    try:
+        w, h = (int(x) for x in str(text).lower().split("x"))
+        if w < minimum or h < minimum:
+            raise ValueError
+        return w, h
+    except ValueError:
+        raise LashgenError(f"{option}: {text!r} must be WIDTHxHEIGHT, each >= {minimum} (e.g. {example})") from None
+
+
 # -- command-line option types (argparse ``type=``): a bad value is one line naming the option
 
 MAX_SEED = 2 ** 32 - 1  # a seed fills one 32-bit word of a named random stream (lashgen.seeds)

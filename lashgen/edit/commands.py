@@ -8,19 +8,13 @@ import sys
 from pathlib import Path
 
 from lashgen.errors import LashgenError
-from lashgen.validate import integer_option, seed_option
+from lashgen.validate import image_size, integer_option, seed_option
 
 OUT_SUFFIXES = (".json", ".ply", ".obj", ".usd", ".usda", ".usdc")
 
 
 def _size(text):
-    try:
-        w, h = (int(x) for x in text.lower().split("x"))
-        if w < 16 or h < 16:
-            raise ValueError
-        return w, h
-    except ValueError:
-        raise LashgenError(f"--preview-size: {text!r} must be WIDTHxHEIGHT, each >= 16 (e.g. 320x240)") from None
+    return image_size(text, "--preview-size", example="320x240")
 
 
 def cmd_edit(args):

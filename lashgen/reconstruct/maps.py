@@ -96,24 +96,13 @@ def read_mask_png(path, camera):
 
 def check_masks(capture, views, masks):
     """Fail early (before any work) when a view lacks its map or has one of another size."""
-    from lashgen.image import read_png
-
     for view in views:
         if masks == "truth":
             if not view.truth_matte_file or not capture.path(view.truth_matte_file).exists():
                 raise LashgenError(f"{capture.file}: view {view.name}: has no truth matte (--masks truth needs "
                                    f"truth/matte_<view>.png; recapture or give --masks builtin)")
         elif masks != "builtin":
-            path = Path(masks) / f"{view.name}.png"
-            if not path.is_file():
-                raise LashgenError(f"{path}: mask file not found (one <view>.png per view is needed)")
-            try:
-                a = read_png(path)
-            except Exception as e:
-                raise LashgenError(f"{path}: cannot read mask PNG ({e})") from None
-            if a.shape[:2] != (view.camera.height, view.camera.width):
-                raise LashgenError(f"{path}: mask is {a.shape[1]}x{a.shape[0]} but the view is "
-                                   f"{view.camera.width}x{view.camera.height}")
+            read_mask_png(Path(masks) / f"{view.name}.png", view.camera)
 
 
 def probability_maps(capture, views, masks, *, anchors, settings, progress=None):
