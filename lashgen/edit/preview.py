@@ -27,49 +27,36 @@ STOP = "stop"
 
 
 class _Scenes:
-    """Mitsuba objects of the preview, built in the worker: eye shapes per eye key, the
-    rig's emitters, the camera."""
+    """Mitsuba objects of the preview, built in the worker: the eye's shapes (loaded once per
+    eye and reused by every scene) and the rig's camera and lights."""
 
     def __init__(self, mi, rig_name, size):
         from lashgen.render.rigs import load_rig
-        from lashgen.render.scene import Look, light_dicts
+        from lashgen.render.scene import Look
 
         self.mi = mi
-        rig = load_rig(rig_name)
-        self.camera = rig.cameras_at(*size)[0]
+        self.rig = load_rig(rig_name)
+        self.camera = self.rig.cameras_at(*size)[0]
         self.look = Look()
-        self.emitters = {k: mi.load_dict(v) for k, v in light_dicts(mi, rig.lights, rig.target).items()}
-        self.eyes = {}  # key -> (EyeRegion, {name: mitsuba mesh})
+        self.eyes = {}  # key -> (EyeRegion, {scene id: loaded mitsuba mesh})
         self.exposure = {}  # key -> exposure scale, fixed per eye so refinements keep their brightness
         self.workdir = tempfile.mkdtemp(prefix="lashgen-preview-")
 
     def add_eye(self, key, eye):
-        from lashgen.render.scene import material_dicts, mesh_shape
+        from lashgen.render.scene import load_eye_shapes
 
-        mats = material_dicts(self.mi, self.look)
-        shapes = {f"eye_{name}": mesh_shape(self.mi, mesh, mats[mesh.material]) for name, mesh in eye.meshes.items()}
-        self.eyes = {key: (eye, shapes)}  # one eye at a time
+        self.eyes = {key: (eye, load_eye_shapes(self.mi, eye, self.look))}  # one eye at a time
 
     def scene(self, key, lashes):
-        from lashgen.render.scene import (LASH_SHAPE_ID, SceneInfo, lash_bsdf, lash_curves, sensor_dict,
-                                          sentinel_curve, write_lash_curves)
+        """The one scene builder's scene with the cached eye shapes: an edit rebuilds only the
+        lashes (their curve file goes to the worker's folder)."""
+        from lashgen.render.scene import build_scene
 
-        mi = self.mi
         eye, shapes = self.eyes[key]
-        d = {"type": "scene", "integrator": {"type": "path", "max_depth": MAX_DEPTH},
-             "sensor": sensor_dict(mi, self.camera, spp=PASSES[0])}
-        d.update(self.emitters)
-        d.update(shapes)
-        if len(lashes):
-            # the lashes as build_scene writes them (curve file, sentinel, colour rows); the eye's
-            # shapes are the cached ones, so an edit rebuilds only the lashes
-            curves = lash_curves(lashes, self.look)
-            info = SceneInfo(sentinel=sentinel_curve(eye.eyeball_center, curves.control_points.shape[1]))
-            path = os.path.join(self.workdir, "lashes.txt")
-            write_lash_curves(curves, path, sentinel=info.sentinel)
-            d[LASH_SHAPE_ID] = {"type": "bsplinecurve", "filename": path,
-                                "bsdf": lash_bsdf(mi, self.look, info.texture_rows(curves.rows))}
-        return mi.load_dict(d)
+        scene, _ = build_scene(self.mi, eye, lashes, [self.camera], self.rig.lights, self.look, spp=PASSES[0],
+                               max_depth=MAX_DEPTH, target=self.rig.target, workdir=self.workdir,
+                               eye_shapes=shapes)
+        return scene
 
 
 def _encode_png(linear):

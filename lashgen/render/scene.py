@@ -238,6 +238,19 @@ def mesh_shape(mi, mesh, bsdf):
     return m
 
 
+def load_eye_shapes(mi, eye, look):
+    """The eye region's meshes as loaded Mitsuba shapes with their materials, keyed by the
+    scene ids ``build_scene`` gives them (``eye_<mesh name>``)."""
+    mats = material_dicts(mi, look)
+    shapes = {}
+    for name, mesh in eye.meshes.items():
+        bsdf = mats.get(mesh.material)
+        if bsdf is None:
+            raise LashgenError(f"eye mesh {name!r}: unknown material {mesh.material!r}")
+        shapes[f"eye_{name}"] = mesh_shape(mi, mesh, bsdf)
+    return shapes
+
+
 def lash_segment_colours(lashes, look, samples=LASH_SAMPLES):
     """Per-segment lash colour rows for the curve bitmap: (n * (samples - 1), 3).
     Hair model: absorption sigma_a from melanin; diffuse model: albedo."""
@@ -362,7 +375,7 @@ def sensor_dict(mi, camera, *, spp, sampler="independent", seed=0):
 
 def build_scene(mi, eye, lashes, cameras, lights, look, *, spp=64, max_depth=8, light_scale=1.0,
                 include_eye=True, include_lashes=True, hide_emitters=False, target=None, workdir=None,
-                stand_in_eye=None, sentinel_at=None, sampler="independent", rr_depth=5):
+                stand_in_eye=None, sentinel_at=None, sampler="independent", rr_depth=5, eye_shapes=None):
     """Build the Mitsuba scene. Returns (scene, SceneInfo).
 
     eye : EyeRegion, rendered with its textured materials (may be None with stand_in_eye or
@@ -380,6 +393,8 @@ def build_scene(mi, eye, lashes, cameras, lights, look, *, spp=64, max_depth=8, 
         ldsampler) and the path depth where Russian roulette starts
     workdir : folder for the curve file (kept); default a temporary folder removed once the
         scene is loaded
+    eye_shapes : the eye's shapes already loaded by ``load_eye_shapes`` (for a caller that
+        renders one eye under many lash sets, like the editor's preview); default: built here
     """
     target = np.asarray(target if target is not None else DEFAULT_LIGHT_TARGET, dtype=np.float64)
     has_lashes = include_lashes and lashes is not None and len(lashes)
@@ -401,12 +416,7 @@ def build_scene(mi, eye, lashes, cameras, lights, look, *, spp=64, max_depth=8, 
                             "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb",
                                                                         "value": list(STAND_IN_EYE_ALBEDO)}}}
         elif include_eye:
-            mats = material_dicts(mi, look)
-            for name, mesh in eye.meshes.items():
-                bsdf = mats.get(mesh.material)
-                if bsdf is None:
-                    raise LashgenError(f"eye mesh {name!r}: unknown material {mesh.material!r}")
-                scene[f"eye_{name}"] = mesh_shape(mi, mesh, bsdf)
+            scene.update(eye_shapes if eye_shapes is not None else load_eye_shapes(mi, eye, look))
         if has_lashes:
             curves = lashes if isinstance(lashes, LashCurves) else lash_curves(lashes, look)
             k = curves.control_points.shape[1]
