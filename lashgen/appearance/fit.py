@@ -29,6 +29,7 @@ from lashgen.model.lashset import LID_CODE
 from lashgen.model.params import LASH_MODELS, LIDS
 from lashgen.model.prior import melanin_sigma_a
 from lashgen.model.profiles import N_CONTROL, hat_basis
+from lashgen.polyline import arc_length, resample
 from lashgen.seeds import render_seed, stream
 
 POINTS = 16  # centre-line points per lash in the fit (15 curve segments)
@@ -150,21 +151,13 @@ def fit_pixel_mask(camera, points, settings):
     return lash_mask(camera, points, radius_mm=settings.radius_bounds[1], extra_px=2.0) > 0
 
 
-def resample_polyline(points, m):
-    """m points equally spaced in arc length along a polyline (k, 3)."""
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    t = np.linspace(0.0, s[-1], m)
-    return np.stack([np.interp(t, s, points[:, i]) for i in range(3)], axis=1)
-
-
 def strand_points(strands, source):
     pts = []
     for i, s in enumerate(strands.lashes):
         p = np.asarray(s.points, dtype=np.float64)
         if len(p) < 2 or np.linalg.norm(np.diff(p, axis=0), axis=1).sum() < 0.1:
             raise LashgenError(f"{source}: lashes[{i}]: needs at least 2 points spanning >= 0.1 mm")
-        pts.append(resample_polyline(p, POINTS))
+        pts.append(resample(p, POINTS)[0])
     if not pts:
         raise LashgenError(f"{source}: holds no lashes")
     return np.stack(pts)
@@ -726,8 +719,8 @@ def write_result(result, strands_path, out_path, *, report_path=None):
     src = read_strands(strands_path)
     out = []
     for i, s in enumerate(src.lashes):
-        seg = np.linalg.norm(np.diff(s.points, axis=0), axis=1)
-        t = np.concatenate([[0.0], np.cumsum(seg)]) / max(seg.sum(), 1e-12)
+        cum = arc_length(s.points)
+        t = cum / max(cum[-1], 1e-12)
         w = hat_basis(t)
         radius = w @ result.radius[i]
         albedo = w @ result.albedo[i] if result.albedo is not None else None

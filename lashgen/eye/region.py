@@ -21,6 +21,7 @@ import numpy as np
 
 from lashgen.eye.implantation import ImplantationArea
 from lashgen.eye.morphology import Morphology
+from lashgen.polyline import resample
 
 LIDS = ("upper", "lower")
 
@@ -329,16 +330,6 @@ def _skin_far_z(x, y, m):
 # --------------------------------------------------------------------------------------
 # lid margins in 3D, parameterised by arc length (u)
 
-def _resample_by_arclength(points, count):
-    """Indices-free resampling of a polyline (k, d) to ``count`` points equally spaced
-    in arc length; also returns the fractional parameter of each new point."""
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
-    target = np.linspace(0, cum[-1], count)
-    out = np.stack([np.interp(target, cum, points[:, j]) for j in range(points.shape[1])], axis=1)
-    return out, np.interp(target, cum, np.linspace(0, 1, len(points))), cum[-1]
-
-
 def lid_margin(m, lid, n_u, n_v):
     """Grid of the lid-margin strip.
 
@@ -371,7 +362,7 @@ def lid_margin(m, lid, n_u, n_v):
     normal = normal - into[:, None] * away
     normal /= np.linalg.norm(normal, axis=1, keepdims=True)
     anterior = posterior + normal * thickness[:, None] + away * lean[:, None]
-    _, t_u, _ = _resample_by_arclength(anterior, n_u)
+    _, t_u = resample(anterior, n_u)
     u = np.linspace(0, 1, n_u)
     # re-evaluate at the arc-length parameters so both edges stay consistent
     post = np.stack([np.interp(t_u, t_fine, posterior[:, j]) for j in range(3)], axis=1)

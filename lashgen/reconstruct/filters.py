@@ -15,7 +15,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from lashgen.reconstruct.geometry import robust_mean
-from lashgen.reconstruct.grow3d import densify
+from lashgen.polyline import densify
 
 LIDS = ("upper", "lower")
 

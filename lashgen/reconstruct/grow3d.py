@@ -12,6 +12,7 @@ lash grown so far, until no seed is left."""
 import numpy as np
 from scipy.spatial import cKDTree
 
+from lashgen.polyline import densify
 from lashgen.reconstruct.match3d import affinity
 
 
@@ -82,14 +83,3 @@ def grow_lashes_3d(cloud, settings, *, progress=None):
     if progress:
         progress(n, n)
     return lashes, {"lashes": len(lashes), "seeds_without_growth": rejected}
-
-
-def densify(line, spacing):
-    """Points along a polyline (k, 3) every ~``spacing`` mm (ends included)."""
-    line = np.asarray(line, dtype=np.float64)
-    seg = np.linalg.norm(np.diff(line, axis=0), axis=1)
-    s = np.concatenate([[0], np.cumsum(seg)])
-    if s[-1] <= 0:
-        return line[:1]
-    t = np.linspace(0, s[-1], max(2, int(np.ceil(s[-1] / spacing)) + 1))
-    return np.stack([np.interp(t, s, line[:, i]) for i in range(3)], axis=1)

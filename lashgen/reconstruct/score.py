@@ -15,7 +15,7 @@
 import numpy as np
 from scipy.spatial import cKDTree
 
-from lashgen.reconstruct.grow3d import densify
+from lashgen.polyline import densify
 
 THRESHOLDS = ((0.1, 10.0), (0.2, 20.0))
 LIDS = ("upper", "lower")
