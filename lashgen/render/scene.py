@@ -221,8 +221,34 @@ def material_dicts(mi, look):
     }
 
 
+def vertex_normals(vertices, faces):
+    """Angle-weighted vertex normals of a triangle mesh (Thuermer and Wuethrich 1998, the
+    weighting Mitsuba's ``recompute_vertex_normals`` uses), summed in a fixed order so that
+    every build of a scene is bit-identical: Mitsuba's own parallel sum differs in the last
+    bit from run to run, which made two builds of one scene render different noise.
+
+    vertices : (n, 3) float; faces : (m, 3) int
+    Returns (n, 3) float32, unit length (a vertex on no face gets +z)
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    p = v[f]  # (m, 3 corners, 3)
+    face_n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
+    face_n /= np.maximum(np.linalg.norm(face_n, axis=1, keepdims=True), 1e-30)
+    normals = np.zeros_like(v)
+    for corner in range(3):
+        e1 = p[:, (corner + 1) % 3] - p[:, corner]
+        e2 = p[:, (corner + 2) % 3] - p[:, corner]
+        cos = np.einsum("ij,ij->i", e1, e2) / np.maximum(np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1),
+                                                        1e-30)
+        np.add.at(normals, f[:, corner], face_n * np.arccos(np.clip(cos, -1.0, 1.0))[:, None])
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    normals = np.where(length > 1e-30, normals / np.maximum(length, 1e-30), [0.0, 0.0, 1.0])
+    return normals.astype(np.float32)
+
+
 def mesh_shape(mi, mesh, bsdf):
-    """A mitsuba Mesh from a lashgen Mesh (vertex normals recomputed; uv if present)."""
+    """A mitsuba Mesh from a lashgen Mesh (angle-weighted vertex normals; uv if present)."""
     props = mi.Properties()
     props["bsdf"] = mi.load_dict(bsdf) if isinstance(bsdf, dict) else bsdf
     has_uv = mesh.uv is not None
@@ -233,8 +259,8 @@ def mesh_shape(mi, mesh, bsdf):
     params["faces"] = np.ravel(mesh.faces.astype(np.uint32))
     if has_uv:
         params["vertex_texcoords"] = np.ravel(mesh.uv.astype(np.float32))
+    params["vertex_normals"] = np.ravel(vertex_normals(mesh.vertices, mesh.faces))
     params.update()
-    m.recompute_vertex_normals()
     return m
 
 

@@ -37,13 +37,11 @@ def test_matte_agrees_with_the_rgb_render(mi, eye, lashes, studio, tmp_path):
 
     Both images come from one built scene (the lash-free one with every lash radius set to
     ~0), rendered with the same seed, so every sample path that misses the lashes is the
-    same in both and their 64-spp noise cancels off the lashes. A second scene build (as
-    this test once made) is not bit-reproducible: the skin's vertex normals differ in the
-    last bit from build to build (summed in parallel), and in 1 of 4 fresh processes under
-    load the second scene rendered with partly other noise (145 pixels off by more than
-    the 0.08 threshold below), which gave 0.968 instead of 0.996 near the matte. Measured
-    with one scene in 8 fresh processes under load: 0.9961-0.9965 (in one the build itself
-    came out different, and both images with it)."""
+    same in both and their 64-spp noise cancels off the lashes. (This test once built a
+    second scene, and failed now and then under load: Mitsuba's parallel vertex-normal sum
+    differed in the last bit from build to build, so the second scene rendered partly other
+    noise, 0.968 instead of 0.996 near the matte. The builder now computes the normals
+    itself in a fixed order: ``test_two_builds_of_one_scene_have_identical_normals``.)"""
     white = lashes.subset(np.ones(len(lashes), bool))
     white.albedo[:] = 0.95
     cam = studio.cameras_at(200, 150)[0]

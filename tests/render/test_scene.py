@@ -11,7 +11,7 @@ from lashgen.model.prior import melanin_sigma_a
 from lashgen.render.curves import bspline_eval
 from lashgen.render.labels import label_pass
 from lashgen.render.scene import (LASH_SAMPLES, Look, build_scene, lash_curves, lash_segment_colours, light_dicts,
-                                  sensor_dict, sentinel_curve, write_lash_curves)
+                                  sensor_dict, sentinel_curve, vertex_normals, write_lash_curves)
 
 
 def read_curves(path):
@@ -136,3 +136,30 @@ def test_each_lash_renders_in_its_own_colour(mi, lashes, tmp_path):
     # (measured ratio median 0.89, 95th percentile 1.03)
     ratio = got.sum(axis=1) / expected.sum(axis=1)
     assert 0.8 < np.median(ratio) < 1.0 and np.percentile(ratio, 95) < 1.06
+
+
+def test_vertex_normals_of_a_sphere_point_outwards_and_repeat_bit_for_bit():
+    # a UV sphere of radius 3: every vertex normal is the vertex direction
+    th, ph = np.meshgrid(np.linspace(0.2, np.pi - 0.2, 20), np.linspace(0, 2 * np.pi, 40, endpoint=False),
+                         indexing="ij")
+    verts = 3 * np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)], axis=-1).reshape(-1, 3)
+    i, j = np.meshgrid(np.arange(19), np.arange(40), indexing="ij")
+    a, b = i * 40 + j, i * 40 + (j + 1) % 40
+    c, d = a + 40, b + 40
+    faces = np.concatenate([np.stack([a, c, b], -1).reshape(-1, 3), np.stack([b, c, d], -1).reshape(-1, 3)])
+    n = vertex_normals(verts, faces)
+    inner = (i.ravel() > 0) & (i.ravel() < 19)  # rows with faces on both sides
+    expected = verts / 3
+    cos = np.einsum("ij,ij->i", n[:19 * 40][inner[:19 * 40]], expected[:19 * 40][inner[:19 * 40]])
+    assert cos.min() > 0.9995
+    assert np.allclose(np.linalg.norm(n, axis=1), 1, atol=1e-6)
+    assert vertex_normals(verts, faces).tobytes() == n.tobytes()
+
+
+def test_two_builds_of_one_scene_have_identical_normals(mi, eye, studio):
+    cam = studio.cameras_at(40, 30)[0]
+    built = [build_scene(mi, eye, None, [cam], studio.lights, Look(), spp=1, target=studio.target)[0]
+             for _ in range(2)]
+    normals = [{k: np.asarray(v).tobytes() for k, v in mi.traverse(s).items() if k.endswith("vertex_normals")}
+               for s in built]
+    assert normals[0] and normals[0] == normals[1]
