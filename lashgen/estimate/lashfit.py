@@ -346,7 +346,6 @@ def fit_lashes(prepared, eye, *, iterations=30, tolerance=1e-6, gap_scale=GAP_SC
     -------
     LashFit
     """
-    areas = [eye.implantation_area(lid) for lid in LIDS]
     pts = prepared.points
     n = len(pts)
     lid = prepared.eyelid.astype(np.int8)
@@ -356,11 +355,7 @@ def fit_lashes(prepared, eye, *, iterations=30, tolerance=1e-6, gap_scale=GAP_SC
                        roll=z, rms=z, root_gap=z, flipped=np.empty(0, dtype=bool),
                        iterations=np.empty(0, dtype=np.int64), converged=np.empty(0, dtype=bool),
                        skipped=list(prepared.skipped), relabelled=[], n_input=prepared.n_input)
-    uv0 = np.empty((n, 2))
-    for i, area in enumerate(areas):
-        sel = lid == i
-        if sel.any():
-            uv0[sel] = area.closest(pts[sel, 0])[1]
+    uv0 = eye.closest(lid, pts[:, 0])[1]
     roots, frames, uv = eye.lookup(lid, uv0[:, 0], uv0[:, 1], return_uv=True)
     theta = np.column_stack([uv, *initial_shape(pts, frames)])
     obj = _Objective(pts, prepared.weight)

@@ -189,11 +189,7 @@ def prepare_strands(strands, eye, *, samples=24, max_gap=2.0, lids="auto", sourc
     sid, start = _segment_ids(cnt)
     first, last = flat[start], flat[start + cnt - 1]
     # distances of both ends to both implantation areas: (lid, end, strand)
-    dist = np.empty((len(LIDS), 2, len(sel)))
-    for li, lid in enumerate(LIDS):
-        area = eye.implantation_area(lid)
-        _, _, d = area.closest(np.concatenate([first, last]))
-        dist[li] = d.reshape(2, -1)
+    dist = eye.lid_distances(np.concatenate([first, last])).T.reshape(len(LIDS), 2, -1)
     near = dist.min(axis=0)  # (end, strand): nearest area
     flipped = near[1] < near[0]
     end = flipped.astype(int)

@@ -202,6 +202,28 @@ class EyeRegion:
                     a[sel] = part
         return out
 
+    def closest(self, eyelid, points):
+        """Closest point of each lash's own lid's implantation area to a query point.
+
+        eyelid : (n,) int, index into LIDS; points : (n, 3) float, mm
+        Returns surface_points (n, 3), uv (n, 2), distance (n,)
+        """
+        eyelid = np.asarray(eyelid)
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        n = len(points)
+        out = (np.empty((n, 3)), np.empty((n, 2)), np.empty(n))
+        for i, lid in enumerate(LIDS):
+            sel = eyelid == i
+            if sel.any():
+                for a, part in zip(out, self.implantation_area(lid).closest(points[sel])):
+                    a[sel] = part
+        return out
+
+    def lid_distances(self, points):
+        """(n, len(LIDS)) distance, mm, of each point to each lid's implantation area."""
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        return np.stack([self.implantation_area(lid).closest(points)[2] for lid in LIDS], axis=1)
+
     def describe(self):
         if self.morphology is not None:
             return {"source": "procedural", "morphology": self.morphology.to_dict()}

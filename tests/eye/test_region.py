@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from lashgen.errors import LashgenError
-from lashgen.eye import Morphology, build_eye_region
+from lashgen.eye import Morphology, build_eye_region, default_eye
 from lashgen.eye.morphology import random_morphology
 
 
@@ -156,3 +156,19 @@ def test_default_eye_is_not_shared_mutable_state():
         assert np.array_equal(ref.meshes[name].vertices, b.meshes[name].vertices)
     u, v = np.array([0.2, 0.5]), np.array([0.5, 1.0])
     assert np.array_equal(ref.lookup(np.array([0, 1]), u, v)[0], b.lookup(np.array([0, 1]), u, v)[0])
+
+
+def test_closest_and_lid_distances_agree_with_each_lids_area():
+    eye = default_eye()
+    rng = np.random.default_rng(0)
+    lid = rng.integers(0, 2, 40)
+    roots, frames = eye.lookup(lid, rng.uniform(0.05, 0.95, 40), rng.uniform(0.2, 0.8, 40))
+    probe = roots + rng.normal(0, 0.2, (40, 3))  # points near the roots
+    surface, uv, dist = eye.closest(lid, probe)
+    both = eye.lid_distances(probe)
+    assert both.shape == (40, 2)
+    assert np.allclose(dist, both[np.arange(40), lid])
+    assert np.all(dist <= np.linalg.norm(probe - roots, axis=1) + 1e-9)  # the root itself is on the area
+    assert np.allclose(eye.closest(lid, roots)[2], 0, atol=1e-6)
+    back, _ = eye.lookup(lid, uv[:, 0], uv[:, 1])
+    assert np.allclose(back, surface, atol=1e-6)
