@@ -7,7 +7,8 @@ Geometry in mm in lashgen's eye frame: origin at the eyeball centre, +z out of t
 Pieces (each a ``Mesh`` tagged with the material it should get):
 - ``sclera``, ``cornea`` (closed dielectric volume: cap + back), ``iris``, ``pupil``;
 - ``conjunctiva``: the wet tissue filling the eye corners where the fissure is wider
-  than the eyeball (with the caruncle at the inner corner);
+  than the eyeball, blended smoothly into the eyeball and textured as the sclera (no seam),
+  with the pink caruncle faded in at the inner corner;
 - ``skin``: upper and lower lid skin with their margins, joined at the corners;
 - the lash implantation areas (one ``ImplantationArea`` per lid): the lid-margin strip
   from its posterior edge (on the eyeball, v = 0) to just past its anterior edge, where
@@ -62,14 +63,26 @@ CLOSED_SLIT = 0.25
 CONJUNCTIVA_REACH = 2.5  # mm
 CONJUNCTIVA_MEDIAL, CONJUNCTIVA_LATERAL = 1.38, 1.12  # x eyeball radius, half-widths at least
 CONJUNCTIVA_HEIGHT, CONJUNCTIVA_DEPTH = 0.95, 0.90  # x eyeball radius
+# In the middle the conjunctiva sinks back by CONJUNCTIVA_SINK * exp(-(x / (CONJUNCTIVA_SINK_X
+# r))^4) mm, so that around the cornea it lies more than SUPPORT_BLEND behind the eyeball (the
+# eyeball alone is the surface there, up to 1.2 mm outside the limbus) while the corners (beyond
+# 0.85 r, where the sink is under 0.2 mm) keep their shape (a choice)
+CONJUNCTIVA_SINK, CONJUNCTIVA_SINK_X = 1.5, 0.67  # mm, x eyeball radius
 # The caruncle, a Gaussian bump CARUNCLE_HEIGHT mm high whose centre is CARUNCLE_INSET mm
 # lateral of the medial canthus and 0.4 mm below the pupil's level, with 1/e half-widths
 # 1.6 x 1.3 mm (a choice, no figure in anthropometry.md).
 CARUNCLE_HEIGHT, CARUNCLE_INSET, CARUNCLE_Y = 1.3, 2.2, -0.4  # mm
 CARUNCLE_HALF_WIDTHS = (1.6, 1.3)  # mm, x and y
-# Sharpness (1/mm) of the smooth maximum of eyeball and conjunctiva depths: it blends them
-# over ~1 / 2.5 = 0.4 mm, so the margins pass from one onto the other without a kink.
-SUPPORT_BLEND = 2.5
+# Width (mm) of the smooth maximum of eyeball and conjunctiva depths (a polynomial smooth
+# max: exactly the larger of the two where they differ by more than SUPPORT_BLEND, blended over
+# that depth difference where they meet), so the margins pass from one onto the other without
+# a kink, and the eyeball is exactly the eyeball away from the corners.
+SUPPORT_BLEND = 1.0  # mm
+# The conjunctiva mesh is that support surface wherever it is not the eyeball itself (there
+# the sclera mesh is the surface); its caruncle weight fades from 0 to 1 as the caruncle's
+# bump rises from CARUNCLE_EDGE[0] to CARUNCLE_EDGE[1] of its height (a choice: a soft edge
+# about 0.8 mm wide on the default eye, like the pink fading into the white in photographs)
+CARUNCLE_EDGE = (0.15, 0.7)
 
 # -- lid-margin strip (the implantation areas)
 MARGIN_LIFT = 0.03  # mm off the support, so the margin never dips into the eyeball mesh
@@ -132,6 +145,9 @@ TEAR_RADIUS = {"upper": 0.12, "lower": 0.22}
 # -- globe (mm)
 LIMBUS_MARGIN = 0.25  # limbus radius = iris radius + this (the sclera overlaps the iris rim)
 SCLERA_EXTENT = 0.92  # the sclera covers polar angles up to 0.92 pi from the gaze axis
+# the sclera texture's u seam lies straight up (phi = pi / 2), under the upper lid, so that the
+# conjunctiva at both canthi, textured with the same mapping, never straddles it
+SCLERA_PHI0 = np.pi / 2
 IRIS_SETBACK = 0.75  # iris plane behind the limbus plane (the anterior chamber in front)
 CORNEA_BACK = 0.15  # the closed cornea volume ends this far behind the iris plane
 IRIS_CONE = 0.12  # the pupil margin sits this much forward of the iris root
@@ -148,12 +164,16 @@ class Mesh:
     faces: np.ndarray
     uv: np.ndarray | None = None
     material: str = "skin"
+    # per-vertex scalar attributes {name: (n,) float} the material may read (e.g. the
+    # conjunctiva's caruncle weight); the renderer hands them over as vertex_<name>
+    attributes: dict = field(default_factory=dict)
 
     def transformed(self, matrix):
         m = np.asarray(matrix, dtype=np.float64)
         verts = self.vertices @ m[:3, :3].T + m[:3, 3]
         faces = self.faces if np.linalg.det(m[:3, :3]) > 0 else self.faces[:, ::-1].copy()
-        return Mesh(self.name, verts, faces, None if self.uv is None else self.uv.copy(), self.material)
+        return Mesh(self.name, verts, faces, None if self.uv is None else self.uv.copy(), self.material,
+                    {k: np.array(a, copy=True) for k, a in self.attributes.items()})
 
 
 @dataclass
@@ -274,11 +294,16 @@ def _conjunctiva_z(x, y, m):
     medial_canthus, lateral_canthus = (CHORD_CENTRE_X - 0.5) * w, (CHORD_CENTRE_X + 0.5) * w
     ax = np.where(x < 0, np.maximum(CONJUNCTIVA_MEDIAL * r, -medial_canthus + CONJUNCTIVA_REACH),
                   np.maximum(CONJUNCTIVA_LATERAL * r, lateral_canthus + CONJUNCTIVA_REACH))
-    z = _ellipsoid_z(x, y, ax, CONJUNCTIVA_HEIGHT * r, CONJUNCTIVA_DEPTH * r)
-    cx = medial_canthus + CARUNCLE_INSET
+    z = _ellipsoid_z(x, y, ax, CONJUNCTIVA_HEIGHT * r, CONJUNCTIVA_DEPTH * r) \
+        - CONJUNCTIVA_SINK * np.exp(-(x / (CONJUNCTIVA_SINK_X * r)) ** 4)
+    return z + _caruncle_bump(x, y, m)
+
+
+def _caruncle_bump(x, y, m):
+    """Height (mm) of the caruncle's bump on the conjunctiva at the inner corner."""
+    cx = (CHORD_CENTRE_X - 0.5) * m.fissure_width + CARUNCLE_INSET
     hx, hy = CARUNCLE_HALF_WIDTHS
-    caruncle = CARUNCLE_HEIGHT * np.exp(-(((x - cx) / hx) ** 2 + ((y - CARUNCLE_Y) / hy) ** 2))
-    return z + caruncle
+    return CARUNCLE_HEIGHT * np.exp(-(((x - cx) / hx) ** 2 + ((y - CARUNCLE_Y) / hy) ** 2))
 
 
 def _globe_z(x, y, m):
@@ -292,11 +317,19 @@ def support_z(x, y, m):
     # smooth max: a hard max would put a kink in the lid margins where they pass from
     # the eyeball onto the conjunctiva
     a, b = _globe_z(x, y, m), _conjunctiva_z(x, y, m)
+    return smooth_max(a, b, SUPPORT_BLEND)
+
+
+def smooth_max(a, b, width):
+    """Polynomial smooth maximum of depth fields a, b (either may be -inf): exactly max(a, b)
+    where they differ by more than ``width``, C1-continuous, at most width / 4 above it."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
     hi = np.maximum(a, b)
-    k = SUPPORT_BLEND
-    with np.errstate(invalid="ignore"):
-        soft = hi + np.log(np.exp(k * (a - hi)) + np.exp(k * (b - hi))) / k
-    return np.where(np.isfinite(hi), soft, hi)
+    finite = np.isfinite(a) & np.isfinite(b)
+    d = np.where(finite, a - b, 0.0)
+    h = np.clip(0.5 + 0.5 * d / width, 0.0, 1.0)
+    soft = np.where(finite, b + d * h, 0.0) + width * h * (1 - h)
+    return np.where(finite, soft, hi)
 
 
 def _support_normal(x, y, m, h=1e-3):
@@ -475,7 +508,25 @@ def _tear_meniscus(margin_grid, radius, name):
     return Mesh(name, verts, faces, None, "tear")
 
 
+def sclera_uv(points, m):
+    """Sclera texture coordinates of points (n, 3) mm, from their direction seen from the
+    eyeball centre: u = (phi - SCLERA_PHI0) / 2 pi around the gaze axis (0 straight up, 0.25
+    medial, 0.5 down, 0.75 lateral for a left eye), v from the limbus (0) to the back of the
+    sclera (1), as the sclera mesh maps them."""
+    p = np.asarray(points, dtype=np.float64)
+    theta_l = np.arcsin((m.iris_radius + LIMBUS_MARGIN) / m.eyeball_radius)
+    theta = np.arccos(np.clip(p[:, 2] / np.maximum(np.linalg.norm(p, axis=1), 1e-12), -1, 1))
+    u = np.mod(np.arctan2(p[:, 1], p[:, 0]) - SCLERA_PHI0, 2 * np.pi) / (2 * np.pi)
+    v = (theta - theta_l) / (np.pi * SCLERA_EXTENT - theta_l)
+    return np.stack([u, v], axis=1)
+
+
 def _conjunctiva_mesh(m, n_u, n_v):
+    """The wet surface in the fissure beyond the eyeball: the lid margins' support (the
+    eyeball blended smoothly into the conjunctiva at the corners, ``support_z``) wherever it
+    is not the eyeball itself, textured as the sclera (same uv mapping, ``sclera_uv``) so
+    the white of the eye runs on without a seam from the limbus to the canthi. Its
+    ``caruncle`` attribute (0 .. 1) fades in the pink caruncle at the inner corner."""
     t = np.linspace(0, 1, n_u)
     upper, lower = fissure_outline(m, t)
     f = np.linspace(0, 1, n_v)
@@ -486,27 +537,36 @@ def _conjunctiva_mesh(m, n_u, n_v):
     xy = lo[:, None] + f[None, :, None] * (up - lo)[:, None]
     xy[0, :, 0] -= 0.6
     xy[-1, :, 0] += 0.6
-    z = _conjunctiva_z(xy[..., 0], xy[..., 1], m)
+    x, y = xy[..., 0], xy[..., 1]
+    z = support_z(x, y, m)
     z = np.where(np.isfinite(z), z, 0.0)
     verts = np.concatenate([xy, z[..., None]], axis=2).reshape(-1, 3)
     faces = grid_faces(n_u, n_v)
     faces = _outward_orientation(verts, faces, np.tile([0.0, 0.0, 1.0], (len(verts), 1)))
-    # drop the part inside the eyeball, 0.05 mm in (it would show through the cornea)
-    inside = np.linalg.norm(verts, axis=1) < m.eyeball_radius - 0.05
-    faces = faces[~inside[faces].all(axis=1)]
-    uv = np.stack(np.meshgrid(t, f, indexing="ij"), axis=-1).reshape(-1, 2)
-    return Mesh("conjunctiva", verts, faces, uv, "conjunctiva")
+    # where the support is the eyeball itself, the sclera mesh shows: drop those faces
+    # (they would only cover it, and the cornea)
+    on_globe = (_globe_z(x, y, m) - _conjunctiva_z(x, y, m) >= SUPPORT_BLEND).ravel()
+    faces = faces[~on_globe[faces].all(axis=1)]
+    uv = sclera_uv(verts, m)
+    # faces across the texture's u seam (straight up, under the upper lid) would smear
+    # the whole texture across them
+    faces = faces[np.ptp(uv[faces, 0], axis=1) < 0.5]
+    bump = (_caruncle_bump(x, y, m) / CARUNCLE_HEIGHT).ravel()
+    caruncle = np.clip((bump - CARUNCLE_EDGE[0]) / (CARUNCLE_EDGE[1] - CARUNCLE_EDGE[0]), 0, 1)
+    caruncle = caruncle * caruncle * (3 - 2 * caruncle)  # smoothstep
+    return Mesh("conjunctiva", verts, faces, uv, "conjunctiva", {"caruncle": caruncle})
 
 
-def _sphere_band(radius, center_z, theta0, theta1, n_theta, n_phi):
-    """Sphere patch theta in [theta0, theta1] from +z, closed in phi. Returns vertices,
-    faces (outward), uv (phi / 2pi, (theta - theta0) / (theta1 - theta0))."""
+def _sphere_band(radius, center_z, theta0, theta1, n_theta, n_phi, *, phi0=0.0):
+    """Sphere patch theta in [theta0, theta1] from +z, closed in phi (starting at phi0).
+    Returns vertices, faces (outward), uv ((phi - phi0) / 2pi, (theta - theta0) / (theta1 -
+    theta0))."""
     th = np.linspace(theta0, theta1, n_theta)
-    ph = np.linspace(0, 2 * np.pi, n_phi + 1)
+    ph = phi0 + np.linspace(0, 2 * np.pi, n_phi + 1)
     T, P = np.meshgrid(th, ph, indexing="ij")
     verts = np.stack([radius * np.sin(T) * np.cos(P), radius * np.sin(T) * np.sin(P),
                       center_z + radius * np.cos(T)], axis=-1).reshape(-1, 3)
-    uv = np.stack([P / (2 * np.pi), (T - theta0) / max(theta1 - theta0, 1e-9)], axis=-1).reshape(-1, 2)
+    uv = np.stack([(P - phi0) / (2 * np.pi), (T - theta0) / max(theta1 - theta0, 1e-9)], axis=-1).reshape(-1, 2)
     faces = grid_faces(n_theta, n_phi + 1)
     radial = verts - np.array([0, 0, center_z])
     faces = _outward_orientation(verts, faces, radial)
@@ -532,7 +592,7 @@ def globe_meshes(m, detail):
     z_limbus = np.sqrt(r ** 2 - rho ** 2)
     theta_l = np.arcsin(rho / r)
     n_phi = 48 * detail
-    sv, sf, suv = _sphere_band(r, 0.0, theta_l, np.pi * SCLERA_EXTENT, 24 * detail, n_phi)
+    sv, sf, suv = _sphere_band(r, 0.0, theta_l, np.pi * SCLERA_EXTENT, 24 * detail, n_phi, phi0=SCLERA_PHI0)
     meshes = {"sclera": Mesh("sclera", sv, sf, suv, "sclera")}
     # cornea: spherical cap meeting the sclera at the limbus, closed behind the iris
     rc = m.cornea_radius
@@ -581,7 +641,7 @@ def build_eye_region(morphology=None, *, detail=2):
     # detail 1), 6 across the margin, 28 skin rings per detail out to the region's edge
     n_u, n_v, n_rings = 64 * detail, 6, 28 * detail
     meshes = globe_meshes(m, detail)
-    meshes["conjunctiva"] = _conjunctiva_mesh(m, 40 * detail, 10)
+    meshes["conjunctiva"] = _conjunctiva_mesh(m, 60 * detail, 24)
     implantation, skin_parts, landmarks, skin_ids = {}, [], {}, {}
     offset = 0
     for lid in LIDS:

@@ -204,12 +204,17 @@ def material_dicts(mi, look):
     sclera = _sclera_bank(v).copy()
     if look.sclera_redness != SCLERA_BANK_REDNESS:  # re-tint the veins: pull red towards white or deeper red
         sclera[..., 1:] *= (1.0 - SCLERA_RETINT * (look.sclera_redness - SCLERA_BANK_REDNESS))
+    sclera = {"type": "principled", "base_color": bitmap_texture(mi, np.clip(sclera, 0, 1)), "roughness": 0.25,
+              "specular": 0.5, "clearcoat": 1.0, "clearcoat_gloss": 0.95}
+    caruncle = {"type": "principled", "base_color": bitmap_texture(mi, _conjunctiva_bank(v)), "roughness": 0.3,
+                "clearcoat": 1.0, "clearcoat_gloss": 0.9}
     return {
         "skin": skin,
-        "sclera": {"type": "principled", "base_color": bitmap_texture(mi, np.clip(sclera, 0, 1)), "roughness": 0.25,
-                   "specular": 0.5, "clearcoat": 1.0, "clearcoat_gloss": 0.95},
-        "conjunctiva": {"type": "principled", "base_color": bitmap_texture(mi, _conjunctiva_bank(v)), "roughness": 0.3,
-                        "clearcoat": 1.0, "clearcoat_gloss": 0.9},
+        "sclera": sclera,
+        # the conjunctiva is the sclera's white (same texture and mapping) fading into the
+        # pink caruncle by the mesh's per-vertex caruncle weight
+        "conjunctiva": {"type": "blendbsdf", "weight": {"type": "mesh_attribute", "name": "vertex_caruncle"},
+                        "bsdf_0": sclera, "bsdf_1": caruncle},
         "iris": {"type": "principled", "base_color": bitmap_texture(mi, _iris_bank(look.iris_colour, v)),
                  "roughness": 0.6, "specular": 0.3},
         "pupil": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [PUPIL_ALBEDO] * 3}},
@@ -233,6 +238,8 @@ def mesh_shape(mi, mesh, bsdf):
     params["faces"] = np.ravel(mesh.faces.astype(np.uint32))
     if has_uv:
         params["vertex_texcoords"] = np.ravel(mesh.uv.astype(np.float32))
+    for name, values in getattr(mesh, "attributes", {}).items():
+        m.add_attribute(f"vertex_{name}", 1, np.ravel(np.asarray(values, dtype=np.float32)))
     params.update()
     m.recompute_vertex_normals()
     return m

@@ -107,9 +107,23 @@ def skin_textures(rng, tone, *, size=1024, margin_mask=None):
     return np.clip(albedo, 0, 1).astype(np.float32), roughness, height
 
 
+# Sclera texture layout (lashgen.eye.region.sclera_uv): u = 0 straight up, 0.25 medial
+# (inner corner of a left eye), 0.5 down, 0.75 lateral; v from the limbus (0) to the back (1).
+SCLERA_CORNERS_U = (0.25, 0.75)
+SCLERA_CORNER_WIDTH = 0.12  # u, 1/e half-width of the corners' redder, veined zone (43 deg)
+# The eye white is a bluish, greyish white (linear albedo ~0.65: a bright but not paper-white
+# surface); towards the canthi, where the bulbar conjunctiva lies exposed, it turns pinker
+# (CORNER_HYPERAEMIA: fraction of green / blue taken away at a corner, per unit of 0.5 +
+# redness) and carries most of the visible vessels. Hand-set against photographs: no
+# measured source.
+CORNER_HYPERAEMIA = np.array([0.02, 0.16, 0.14], np.float32)
+VEIN_COLOUR = np.array([0.55, 0.08, 0.07], np.float32)
+
+
 def sclera_texture(rng, *, size=(512, 1024), vein_density=1.0, redness=0.3):
-    """Sclera albedo in (theta, phi) texture space: v from the limbus (0) to the back (1),
-    u = phi / 2 pi. Bluish white at the limbus, yellowing and veined towards the corners."""
+    """Sclera albedo in (phi, theta) texture space (``SCLERA_CORNERS_U`` says where the
+    corners lie): bluish white at the limbus, yellowing towards the back, pinker and veined
+    towards the canthi."""
     h, w = size
     v = np.linspace(0, 1, h, dtype=np.float32)[:, None]
     u = np.linspace(0, 1, w, dtype=np.float32)[None, :]
@@ -117,16 +131,19 @@ def sclera_texture(rng, *, size=(512, 1024), vein_density=1.0, redness=0.3):
     tint = fbm(rng, (h, w), 6, octaves=4, periodic_x=True)
     alb = np.broadcast_to(base, (h, w, 3)).copy()
     alb *= (1 + 0.03 * tint)[..., None]
-    # yellow-pink and greyer towards the back and the corners (u ~ 0 and ~0.5)
+    # yellow-pink and greyer towards the back
     alb *= (1 - np.clip(v * 2.2, 0, 1)[..., None] * np.array([0.06, 0.16, 0.24], np.float32))
-    corner = np.exp(-(np.minimum(np.abs(u - 0.5), np.minimum(u, 1 - u)) / 0.12) ** 2)
-    alb *= (1 - 0.10 * (corner * np.clip(v * 4, 0, 1))[..., None] * np.array([0.3, 1.0, 1.0], np.float32))
+    du = np.minimum(np.abs(u - SCLERA_CORNERS_U[0]), np.abs(u - SCLERA_CORNERS_U[1]))
+    corner = np.exp(-(du / SCLERA_CORNER_WIDTH) ** 2) * np.clip((v - 0.08) * 5, 0, 1)
+    blotch = np.clip(0.6 + 0.5 * fbm(rng, (h, w), 10, octaves=3, periodic_x=True), 0, 1.5)
+    alb *= 1 - (corner * blotch * (0.5 + redness))[..., None] * CORNER_HYPERAEMIA
     # veins: gently wandering vessels from the visible periphery towards the limbus,
-    # denser near the corners (phi ~ 0 lateral, ~0.5 medial in u), branching once or twice
+    # denser near the corners, branching once or twice
     veins = np.zeros((h, w), np.float32)
-    n = int(40 * vein_density)
-    corner = np.concatenate([rng.normal(0.0, 0.07, n // 2) % 1.0, rng.normal(0.5, 0.07, n - n // 2) % 1.0])
-    starts = [(corner[k] * w, h * rng.uniform(0.18, 0.42), rng.uniform(0.15, 0.5), 1.0) for k in range(n)]
+    n = int(56 * vein_density)
+    corner_u = np.concatenate([rng.normal(SCLERA_CORNERS_U[1], 0.07, n // 2) % 1.0,
+                               rng.normal(SCLERA_CORNERS_U[0], 0.07, n - n // 2) % 1.0])
+    starts = [(corner_u[k] * w, h * rng.uniform(0.18, 0.42), rng.uniform(0.15, 0.5), 1.0) for k in range(n)]
     while starts:
         x, y, strength, width = starts.pop()
         ang = -np.pi / 2 + rng.normal(0, 0.35)
@@ -147,9 +164,10 @@ def sclera_texture(rng, *, size=(512, 1024), vein_density=1.0, redness=0.3):
                 if len(part) > 1:
                     cv2.polylines(veins, [np.round(part * 4).astype(np.int32)], False, float(strength),
                                   thickness=1 if width < 0.8 else 2, lineType=cv2.LINE_AA, shift=2)
-    veins = np.clip(cv2.GaussianBlur(veins, (0, 0), 0.7) * (0.5 + redness), 0, 0.8)
-    vein_col = np.array([0.55, 0.08, 0.07], np.float32)
-    alb = alb * (1 - veins[..., None]) + vein_col * veins[..., None]
+    # vessels fade towards the limbus (thinner, deeper there)
+    fade = np.clip(v * 6, 0.25, 1)
+    veins = np.clip(cv2.GaussianBlur(veins, (0, 0), 0.7) * (0.5 + redness) * fade, 0, 0.8)
+    alb = alb * (1 - veins[..., None]) + VEIN_COLOUR * veins[..., None]
     return np.clip(alb, 0, 1).astype(np.float32)
 
 
@@ -178,14 +196,10 @@ def iris_texture(rng, colour="brown", *, size=(256, 1024)):
     return np.clip(alb, 0, 1).astype(np.float32)
 
 
-def conjunctiva_texture(rng, *, size=(64, 256), tone=(0.70, 0.45, 0.42)):
-    """Conjunctiva / caruncle albedo over its (along, across) uv: pink at the inner
-    corner (u ~ 0), whitish-pink elsewhere."""
+def conjunctiva_texture(rng, *, size=(128, 512), tone=(0.62, 0.25, 0.22)):
+    """Albedo of the pink conjunctiva of the inner corner (caruncle, plica), in the sclera's
+    texture space (the conjunctiva mesh fades it in by its caruncle weight): a fleshy pink,
+    mottled on a ~0.3 mm scale."""
     h, w = size
-    u = np.linspace(0, 1, w, dtype=np.float32)[None, :]
-    pink = np.array([0.62, 0.25, 0.22], np.float32)
-    white = np.array(tone, np.float32) * np.array([1.0, 1.25, 1.3], np.float32)
-    mix = np.exp(-(u / 0.12) ** 2)[..., None]
-    alb = white * (1 - mix) + pink * mix
-    alb = alb * (1 + 0.08 * fbm(rng, (h, w), 5, octaves=3))[..., None]
-    return np.clip(np.broadcast_to(alb, (h, w, 3)), 0, 1).astype(np.float32)
+    alb = np.array(tone, np.float32) * (1 + 0.12 * fbm(rng, (h, w), 24, octaves=3, periodic_x=True))[..., None]
+    return np.clip(alb, 0, 1).astype(np.float32)

@@ -156,3 +156,26 @@ def test_default_eye_is_not_shared_mutable_state():
         assert np.array_equal(ref.meshes[name].vertices, b.meshes[name].vertices)
     u, v = np.array([0.2, 0.5]), np.array([0.5, 1.0])
     assert np.array_equal(ref.lookup(np.array([0, 1]), u, v)[0], b.lookup(np.array([0, 1]), u, v)[0])
+
+
+def test_conjunctiva_continues_the_sclera_without_a_seam():
+    """The conjunctiva mesh carries the sclera's own texture mapping, meets the eyeball
+    tangentially (never cutting through it) and leaves the cornea uncovered."""
+    from lashgen.eye.region import LIMBUS_MARGIN, sclera_uv
+
+    m = Morphology()
+    r = build_eye_region(m)
+    conj = r.meshes["conjunctiva"]
+    assert np.allclose(conj.uv, sclera_uv(conj.vertices, m))
+    used = np.unique(conj.faces)
+    p = conj.vertices[used]
+    inside = np.hypot(p[:, 0], p[:, 1]) < m.eyeball_radius - 0.5
+    depth = np.linalg.norm(p[inside], axis=1) - m.eyeball_radius
+    assert depth.min() > -1e-9  # on or in front of the eyeball, never cutting into it
+    assert np.hypot(p[:, 0], p[:, 1]).min() > m.iris_radius + LIMBUS_MARGIN + 0.2  # clear of the cornea
+    # the sclera mesh's uv is the same mapping
+    s = r.meshes["sclera"]
+    assert np.allclose(sclera_uv(s.vertices, m)[:, 1], s.uv[:, 1], atol=1e-9)
+    w = conj.attributes["caruncle"]
+    assert w.min() == 0.0 and w.max() > 0.99  # the pink caruncle fades in at the inner corner
+    assert conj.vertices[w > 0.5, 0].max() < 0  # medial (-x on a left eye)

@@ -93,7 +93,18 @@ def test_sclera_is_bright_near_the_limbus_and_yellows_towards_the_back():
     assert drop[1] > 3 * drop[0] and drop[2] > 3 * drop[0]
 
 
-def test_conjunctiva_is_pink_at_the_inner_corner():
+def test_conjunctiva_is_a_mottled_pink():
     c = T.conjunctiva_texture(np.random.default_rng(9))
-    inner, outer = c[:, :4].reshape(-1, 3).mean(axis=0), c[:, -20:].reshape(-1, 3).mean(axis=0)
-    assert inner[0] / inner[1] > 2.0 and outer[0] / outer[1] < 1.4
+    mean = c.reshape(-1, 3).mean(axis=0)
+    assert mean[0] / mean[1] > 2.0  # pink: red well above green
+    assert 0.02 < luminance(c).std() / luminance(c).mean() < 0.3  # mottled, not flat
+
+
+def test_sclera_is_redder_and_more_veined_at_the_corners():
+    s = T.sclera_texture(np.random.default_rng(3), size=(128, 512))
+    band = s[30:50]  # v ~ 0.25-0.4: the white seen between the limbus and the canthi
+    u = np.linspace(0, 1, 512)
+    corner = np.minimum(np.abs(u - T.SCLERA_CORNERS_U[0]), np.abs(u - T.SCLERA_CORNERS_U[1])) < 0.05
+    above = np.abs(u) < 0.05  # straight up (under the upper lid)
+    red = lambda x: (x[..., 0] / x[..., 1]).mean()
+    assert red(band[:, corner]) > 1.08 * red(band[:, above])
