@@ -67,6 +67,7 @@ STREAMS: dict[str, Stream] = {
     "synth.sample": Stream(400, ("index",), "everything drawn about a sample: person, eye, look, camera, "
                                             "lights, exposure, lash and render seeds"),
     "synth.sensor_noise": Stream(401, ("index",), "a sample's sensor noise"),
+    "synth.eye": Stream(402, ("index",), "a sample's iris radius and lid covers (which set its fissure height)"),
     # reconstruct/
     "reconstruct.seeds_2d": Stream(800, ("view",), "second-pass seeds of the 2D lash growing"),
     # synth/ 400-499, model/ 500-599, estimate/ 600-699, eye/ 700-799, reconstruct/ 800-899

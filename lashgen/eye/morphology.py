@@ -7,7 +7,23 @@ Defaults and ranges come from ``shared/reference/anthropometry.md``:
 - canthal tilt (lateral canthus above medial) about 3.5 deg on average; the Japanese figure
   of 4.5 +- 1.7 gives the spread; range -4..14 deg covers down-slanted to strongly up-slanted.
 - aperture: 1 open (straight gaze), 0.5 half closed, 0 closed; any value between works.
-- eyeball diameter 24 mm (axial), cornea front radius 7.8 mm and diameter about 11.75 mm.
+- eyeball diameter 24 mm (axial), cornea front radius 7.8 mm; the visible cornea is 11.75 mm
+  wide and 11 mm tall (schematic eye): the limbus (iris_radius + LIMBUS_MARGIN) is
+  11.75 / 2 mm on the default eye (iris_radius 5.625), and the sclera overlaps the cornea at
+  the top and bottom so that it shows 11 mm tall (VISIBLE_CORNEA_ASPECT). The spread of the
+  iris radius: white-to-white corneal diameter 11.71 +- 0.42 mm (Ruefer et al., J Cataract
+  Refract Surg 2005;31:1982-8, n = 1240 eyes, second-hand) gives iris_radius 5.6 +- 0.21.
+- upper_lid_cover: how far the open upper lid's margin (at its peak) lies below the top of
+  the visible cornea, mm. In primary gaze the upper lid covers the top 1-2 mm of the cornea
+  (clinical texts; anthropometry.md quotes Dutton's 2-3 mm below the corneal top as the
+  upper end) and the lower lid sits at its bottom or up to 1 mm above it (Dutton). The
+  fissure height then places the lower lid (``lower_lid_cover`` gives its overlap), so a
+  person drawn from both covers has fissure height = visible cornea height - both covers
+  (8-10 mm for the 11 mm cornea: Dutton's 8-10 mm and within Read et al.'s 9.7 +- 1.2).
+  None (the default, and files written before the field existed) centres the fissure on the
+  cornea: the covers are the middles of their ranges (1.5 and 0.5 mm) when the fissure height
+  is the cornea's height less both, and a taller or shorter fissure moves both lids by half
+  the difference.
 """
 
 from dataclasses import dataclass, fields, asdict
@@ -26,9 +42,17 @@ _SPEC = {
     "aperture": (1.0, 0.0, 1.0, "1 open, 0.5 half closed, 0 closed"),
     "eyeball_radius": (12.0, 10.5, 13.5, "mm"),
     "cornea_radius": (7.8, 6.8, 8.8, "mm"),
-    "iris_radius": (5.9, 5.2, 6.6, "mm"),
+    "iris_radius": (5.625, 5.0, 6.6, "mm"),
     "pupil_radius": (1.8, 0.8, 4.0, "mm"),
+    "upper_lid_cover": (None, -1.0, 4.0, "mm of the visible cornea's top under the open upper lid, or null"),
 }
+# height / width of the visible cornea (11 x 11.75 mm, schematic eye): the sclera overlaps the
+# cornea more at the top and bottom than at the sides
+VISIBLE_CORNEA_ASPECT = 11.0 / 11.75
+LIMBUS_MARGIN = 0.25  # mm, limbus radius = iris radius + this (the sclera overlaps the iris rim)
+# the published ranges the synth sampler and random_morphology draw the lid covers from (mm)
+UPPER_LID_COVER_RANGE = (1.0, 2.0)
+LOWER_LID_COVER_RANGE = (0.0, 1.0)
 FORMAT_VERSION = 1
 
 
@@ -47,8 +71,9 @@ class Morphology:
     aperture: float = 1.0
     eyeball_radius: float = 12.0
     cornea_radius: float = 7.8
-    iris_radius: float = 5.9
+    iris_radius: float = 5.625
     pupil_radius: float = 1.8
+    upper_lid_cover: float | None = None
     side: str = "left"
 
     def __post_init__(self):
@@ -60,8 +85,10 @@ class Morphology:
         return dict(_SPEC)
 
     def validate(self, source=None):
-        for name, (_, lo, hi, unit) in _SPEC.items():
+        for name, (default, lo, hi, unit) in _SPEC.items():
             value = getattr(self, name)
+            if value is None and default is None:
+                continue
             if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) \
                     or not lo <= value <= hi:
                 raise LashgenError(f"{where(source, name)}: {value!r} is outside the allowed range "
@@ -77,6 +104,26 @@ class Morphology:
         if self.cornea_radius <= self.iris_radius + 0.3:
             raise LashgenError(f"{where(source, 'cornea_radius')}: {self.cornea_radius} must exceed "
                                f"iris_radius + 0.3 ({self.iris_radius + 0.3:.2f} mm)")
+
+    @property
+    def cornea_half_height(self):
+        """Half the visible cornea's height (mm): its top above the pupil centre."""
+        return (self.iris_radius + LIMBUS_MARGIN) * VISIBLE_CORNEA_ASPECT
+
+    @property
+    def upper_cover(self):
+        """upper_lid_cover, or when None the centred one (see the module's docstring), mm."""
+        if self.upper_lid_cover is not None:
+            return float(self.upper_lid_cover)
+        mid_up, mid_lo = (sum(UPPER_LID_COVER_RANGE) / 2, sum(LOWER_LID_COVER_RANGE) / 2)
+        nominal = 2 * self.cornea_half_height - mid_up - mid_lo
+        return mid_up + 0.5 * (nominal - self.fissure_height)
+
+    @property
+    def lower_lid_cover(self):
+        """How far the open lower lid's margin (at its lowest) lies above the bottom of the
+        visible cornea (mm; negative: sclera shows below the cornea)."""
+        return 2 * self.cornea_half_height - self.upper_cover - self.fissure_height
 
     def to_dict(self):
         return {"version": FORMAT_VERSION, **asdict(self)}
@@ -111,9 +158,17 @@ class Morphology:
         return Morphology(**{**asdict(self), **changes})
 
 
+def fissure_height_for(iris_radius, upper_lid_cover, lower_lid_cover):
+    """The fissure height (mm) at which the open lids overlap the visible cornea of an iris
+    radius by these covers (mm)."""
+    return 2 * (iris_radius + LIMBUS_MARGIN) * VISIBLE_CORNEA_ASPECT - upper_lid_cover - lower_lid_cover
+
+
 def random_morphology(rng):
     """A plausible random morphology: normal draws around the published means,
-    clipped to mean +- 2 sd (Read et al. 2006 for the fissure, canthal tilt 3.5 +- 1.7)."""
+    clipped to mean +- 2 sd (Read et al. 2006 for the fissure width, canthal tilt 3.5 +- 1.7,
+    Ruefer et al. 2005 for the corneal diameter), the lid covers uniform over their published
+    ranges (UPPER_ / LOWER_LID_COVER_RANGE), which set the fissure height."""
     import numpy as np
 
     rng = np.random.default_rng(rng)
@@ -121,14 +176,17 @@ def random_morphology(rng):
     def draw(mean, sd):
         return float(np.clip(rng.normal(mean, sd), mean - 2 * sd, mean + 2 * sd))
 
-    return Morphology(
+    d = dict(
         fissure_width=draw(27.1, 1.5),
-        fissure_height=draw(9.7, 1.2),
+        fissure_height=draw(9.7, 1.2),  # drawn so the later draws stay as they were; replaced below
         canthal_tilt=draw(3.5, 1.7),
         aperture=float(rng.choice([1.0, 1.0, 1.0, 0.85, 0.7])),
         eyeball_radius=draw(12.0, 0.35),
         cornea_radius=draw(7.8, 0.25),
-        iris_radius=draw(5.9, 0.2),
+        iris_radius=draw(5.6, 0.21),
         pupil_radius=draw(1.9, 0.5),
         side=str(rng.choice(SIDES)),
     )
+    up, lo = rng.uniform(*UPPER_LID_COVER_RANGE), rng.uniform(*LOWER_LID_COVER_RANGE)
+    d.update(upper_lid_cover=float(up), fissure_height=float(fissure_height_for(d["iris_radius"], up, lo)))
+    return Morphology(**d)

@@ -21,14 +21,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lashgen.eye.implantation import ImplantationArea
-from lashgen.eye.morphology import Morphology
+from lashgen.eye.morphology import LIMBUS_MARGIN, VISIBLE_CORNEA_ASPECT, Morphology
 
 LIDS = ("upper", "lower")
 
 # Where the numbers below come from. Anatomical figures are from
 # shared/reference/anthropometry.md; the rest is modelling choice, said as such, with what it
 # was tuned to. "The default eye" is Morphology(): fissure 27.1 x 9.7 mm, eyeball radius 12 mm,
-# iris radius 5.9 mm, so the limbus (iris + LIMBUS_MARGIN) has radius 6.15 mm.
+# iris radius 5.625 mm, so the limbus (iris + LIMBUS_MARGIN) has radius 5.875 mm (the visible
+# cornea 11.75 mm wide; the sclera overlaps it at the top and bottom, 11 mm tall).
 
 # -- fissure outline (front view), in fractions of the fissure width w / height h
 # The canthal chord's middle sits CHORD_CENTRE_X * w lateral of the pupil centre and
@@ -44,12 +45,10 @@ CHORD_CENTRE_Y = -0.6  # mm
 # fullness values are choices matching front photographs.
 UPPER_PEAK, UPPER_FULLNESS = 0.47, 0.72
 LOWER_PEAK, LOWER_FULLNESS = 0.56, 0.95
-# The fissure height splits 41 % above the pupil centre, 59 % below: on the default eye the
-# upper margin peaks 4.0 mm above the pupil centre, 2.2 mm below the top of the 6.15 mm limbus
-# (anthropometry.md: upper lid 2-3 mm below the top of the cornea), and the lower margin 5.7 mm
-# below it, 0.4 mm above the limbus' bottom (anthropometry.md: at or 1 mm above its bottom).
-UPPER_SHARE = 0.41
-LOWER_SHARE = 0.59
+# The upper margin peaks Morphology.upper_cover below the top of the visible cornea
+# (Morphology.cornea_half_height above the pupil centre), the lower margin fissure_height below
+# that: on the default eye (centred) 5.5 - 1.15 = 4.35 mm above the pupil centre and 5.35 mm
+# below it, 0.15 mm above the cornea's bottom (morphology.py says where the covers come from).
 # A closed eye keeps this slit (mm) between the margins at the middle, narrowing as
 # sin(pi t)^0.5 to the canthi, so the two lash rows and lid margins never intersect (a choice).
 CLOSED_SLIT = 0.25
@@ -143,7 +142,6 @@ LOWER_CREASE_DEPTH, LOWER_CREASE_R, LOWER_CREASE_WIDTH = 0.3, 6.0, 1.6  # mm
 TEAR_RADIUS = {"upper": 0.12, "lower": 0.22}
 
 # -- globe (mm)
-LIMBUS_MARGIN = 0.25  # limbus radius = iris radius + this (the sclera overlaps the iris rim)
 SCLERA_EXTENT = 0.92  # the sclera covers polar angles up to 0.92 pi from the gaze axis
 # the sclera texture's u seam lies straight up (phi = pi / 2), under the upper lid, so that the
 # conjunctiva at both canthi, textured with the same mapping, never straddles it
@@ -152,6 +150,7 @@ IRIS_SETBACK = 0.75  # iris plane behind the limbus plane (the anterior chamber 
 CORNEA_BACK = 0.15  # the closed cornea volume ends this far behind the iris plane
 IRIS_CONE = 0.12  # the pupil margin sits this much forward of the iris root
 SKIN_UV_SPAN = 80.0  # mm of skin across the planar texture coordinates
+LIMBUS_POINTS = 64  # points of the limbus landmark (the visible cornea's outline)
 
 
 @dataclass
@@ -256,8 +255,8 @@ def fissure_outline(m, t):
     medial = np.array([CHORD_CENTRE_X * w, CHORD_CENTRE_Y]) - d / 2
     chord = medial[None] + t[:, None] * d[None]
     normal = np.array([-np.sin(tilt), np.cos(tilt)])
-    # upper lid peak slightly nasal of the pupil, lower lid lowest slightly lateral; the
-    # height splits UPPER_SHARE above the pupil, LOWER_SHARE below (see the top)
+    # upper lid peak slightly nasal of the pupil, upper_lid_cover below the visible cornea's
+    # top; lower lid lowest slightly lateral, the fissure height below the upper peak
     up = _bump(t, UPPER_PEAK, UPPER_FULLNESS)
     lo = _bump(t, LOWER_PEAK, LOWER_FULLNESS)
     y_chord = chord[:, 1]
@@ -265,8 +264,9 @@ def fissure_outline(m, t):
     t_peak_l = t[np.argmax(lo)]
     chord_y_peak_u = medial[1] + t_peak_u * d[1]
     chord_y_peak_l = medial[1] + t_peak_l * d[1]
-    h_up = UPPER_SHARE * h - chord_y_peak_u
-    h_lo = LOWER_SHARE * h + chord_y_peak_l
+    y_up = m.cornea_half_height - m.upper_cover
+    h_up = y_up - chord_y_peak_u
+    h_lo = h - y_up + chord_y_peak_l
     upper_open = chord + normal[None] * (h_up * up)[:, None]
     lower = chord - normal[None] * (h_lo * lo)[:, None]
     # closing: the upper margin comes down onto the lower one, keeping a CLOSED_SLIT slit
@@ -514,7 +514,7 @@ def sclera_uv(points, m):
     medial, 0.5 down, 0.75 lateral for a left eye), v from the limbus (0) to the back of the
     sclera (1), as the sclera mesh maps them."""
     p = np.asarray(points, dtype=np.float64)
-    theta_l = np.arcsin((m.iris_radius + LIMBUS_MARGIN) / m.eyeball_radius)
+    theta_l = np.arcsin(m.cornea_half_height / m.eyeball_radius)
     theta = np.arccos(np.clip(p[:, 2] / np.maximum(np.linalg.norm(p, axis=1), 1e-12), -1, 1))
     u = np.mod(np.arctan2(p[:, 1], p[:, 0]) - SCLERA_PHI0, 2 * np.pi) / (2 * np.pi)
     v = (theta - theta_l) / (np.pi * SCLERA_EXTENT - theta_l)
@@ -586,14 +586,33 @@ def _disk(r0, r1, z, n_r, n_phi, *, facing=1.0, cone=0.0):
     return verts, faces, uv
 
 
+def _sclera_mesh(m, n_theta, n_phi):
+    """The sclera: the eyeball's sphere from the visible limbus, an ellipse rho wide and
+    rho * VISIBLE_CORNEA_ASPECT tall (inside the circle where the cornea meets the eyeball, at
+    the top and bottom, the sclera runs on under the clear cornea and hides the iris's rim),
+    back to SCLERA_EXTENT; uv as ``sclera_uv``."""
+    r = m.eyeball_radius
+    a = m.iris_radius + LIMBUS_MARGIN
+    b = a * VISIBLE_CORNEA_ASPECT
+    ph = SCLERA_PHI0 + np.linspace(0, 2 * np.pi, n_phi + 1)
+    rho = a * b / np.sqrt((b * np.cos(ph)) ** 2 + (a * np.sin(ph)) ** 2)
+    theta0 = np.arcsin(rho / r)
+    s = np.linspace(0, 1, n_theta)
+    T = theta0[None, :] + s[:, None] ** 1.5 * (np.pi * SCLERA_EXTENT - theta0[None, :])  # denser near the limbus
+    P = np.broadcast_to(ph[None, :], T.shape)
+    verts = np.stack([r * np.sin(T) * np.cos(P), r * np.sin(T) * np.sin(P), r * np.cos(T)], axis=-1).reshape(-1, 3)
+    faces = _outward_orientation(verts, grid_faces(n_theta, n_phi + 1), verts)
+    uv = sclera_uv(verts, m)
+    uv[:, 0] = ((P - SCLERA_PHI0) / (2 * np.pi)).ravel()  # exactly 0 and 1 at the seam's two copies
+    return Mesh("sclera", verts, faces, uv, "sclera")
+
+
 def globe_meshes(m, detail):
     r = m.eyeball_radius
     rho = m.iris_radius + LIMBUS_MARGIN  # limbus
     z_limbus = np.sqrt(r ** 2 - rho ** 2)
-    theta_l = np.arcsin(rho / r)
     n_phi = 48 * detail
-    sv, sf, suv = _sphere_band(r, 0.0, theta_l, np.pi * SCLERA_EXTENT, 24 * detail, n_phi, phi0=SCLERA_PHI0)
-    meshes = {"sclera": Mesh("sclera", sv, sf, suv, "sclera")}
+    meshes = {"sclera": _sclera_mesh(m, 24 * detail, n_phi)}
     # cornea: spherical cap meeting the sclera at the limbus, closed behind the iris
     rc = m.cornea_radius
     zc = z_limbus - np.sqrt(rc ** 2 - rho ** 2)
@@ -623,6 +642,20 @@ def globe_meshes(m, detail):
                         z_iris + IRIS_CONE * (m.iris_radius + 0.2 - m.pupil_radius) - 0.02, 3, n_phi)
     meshes["pupil"] = Mesh("pupil", pv, pf, puv, "pupil")
     return meshes
+
+
+def _pupil_and_limbus(m, n=LIMBUS_POINTS):
+    """The pupil's centre (3,) and the visible limbus (n, 3), mm: the ellipse where the sclera
+    meets the clear cornea, point k at phi = 2 pi k / n from +x (so k = 0, n/4, n/2, 3n/4 are
+    its lateral, top, medial and bottom points on a left eye)."""
+    r = m.eyeball_radius
+    z_limbus = np.sqrt(r ** 2 - (m.iris_radius + LIMBUS_MARGIN) ** 2)
+    pupil = np.array([0.0, 0.0, z_limbus - IRIS_SETBACK + IRIS_CONE * (m.iris_radius + 0.2 - m.pupil_radius)])
+    a = m.iris_radius + LIMBUS_MARGIN
+    b = m.cornea_half_height
+    ph = 2 * np.pi * np.arange(n) / n
+    x, y = a * np.cos(ph), b * np.sin(ph)
+    return pupil, np.stack([x, y, np.sqrt(r ** 2 - x ** 2 - y ** 2)], axis=1)
 
 
 def build_eye_region(morphology=None, *, detail=2):
@@ -656,6 +689,7 @@ def build_eye_region(morphology=None, *, detail=2):
         skin_ids[lid] = offset + (np.arange(n_u)[:, None] * width + np.arange(n_v)[None, :]).ravel()
         offset += skin.shape[0] * width
         landmarks[f"{lid}_margin"] = grid[:, -1].copy()
+        landmarks[f"{lid}_margin_posterior"] = grid[:, 0].copy()
         meshes[f"tear_{lid}"] = _tear_meniscus(grid, TEAR_RADIUS[lid], f"tear_{lid}")
     # skin: both lids; orient faces outward (towards +z on average)
     verts, faces, off = [], [], 0
@@ -668,6 +702,7 @@ def build_eye_region(morphology=None, *, detail=2):
     sv = np.concatenate(verts)
     skin_uv = sv[:, :2] / SKIN_UV_SPAN + 0.5  # planar texture coordinates
     meshes["skin"] = Mesh("skin", sv, np.concatenate(faces), skin_uv, "skin")
+    landmarks["pupil_centre"], landmarks["limbus"] = _pupil_and_limbus(m)
     landmarks["inner_corner"] = landmarks["upper_margin"][0].copy()
     landmarks["outer_corner"] = landmarks["upper_margin"][-1].copy()
     center = np.zeros(3)

@@ -7,10 +7,13 @@ errors naming the file, the key and the allowed range.
 Where the eye-aperture defaults come from (aperture: 1 open in straight gaze, 0.5 half
 closed, 0 closed, as ``lashgen.eye.morphology.APERTURES``; the fissure height itself varies
 with ``fissure_height``):
-- open eyes, uniform in [0.85, 1]: the upper lid rests 2-3 mm below the top of the cornea
-  (``shared/reference/anthropometry.md``, lid margins), a 1 mm spread that is ~10 % of the
-  9.7 mm fissure height; the range widens that to 15 % for relaxed, slightly lowered gaze (a
-  choice: no source gives the distribution of lid positions);
+- open eyes, aperture 1 (straight gaze): the spread of lid positions in open eyes comes from
+  the lid covers, drawn per person uniform over their published ranges (upper lid over the
+  top 1-2 mm of the cornea, lower lid at its bottom or up to 1 mm above it:
+  ``lashgen/eye/morphology.py`` gives the sources), which with the iris radius (the visible
+  cornea 11.75 x 11 mm on average, white-to-white 11.71 +- 0.42 mm drawn uniform over +- 2 sd)
+  set the fissure height (8-10 mm, as Dutton's; a config that gives ``fissure_height`` draws
+  it from that range instead and the lower lid follows);
 - half-closed eyes, normal with mean 0.5 (``APERTURES['half-closed']``) and sd 0.1, so 95 %
   lie in 0.3-0.7, from drowsy to squinting (a choice, no source);
 - the shares 0.82 / 0.14 / 0.04 of open / half-closed / closed eyes are a choice that keeps
@@ -62,11 +65,14 @@ SPEC = {
     },
     "eye": {
         "fissure_width": ([24.1, 30.1], (22.0, 33.0), "mm"),
-        "fissure_height": ([7.5, 11.9], (6.0, 14.0), "mm"),
+        "fissure_height": (None, (6.0, 14.0), "mm range, or null: it follows from the lid covers and the iris"),
+        "upper_lid_cover": ([1.0, 2.0], (-1.0, 4.0), "mm of the cornea's top under the open upper lid"),
+        "lower_lid_cover": ([0.0, 1.0], (-2.0, 3.0), "mm the open lower lid sits above the cornea's bottom"),
+        "iris_radius": ([5.2, 6.0], (5.0, 6.6), "mm (limbus radius - 0.25)"),
         "canthal_tilt": ([0.0, 8.0], (-4.0, 14.0), "deg"),
         "open": (0.82, (0.0, 1.0), "probability of an open eye"),
         "half_closed": (0.14, (0.0, 1.0), "probability of a half-closed eye (the rest: closed, aperture 0)"),
-        "open_aperture": ([0.85, 1.0], (0.0, 1.0), "aperture of an open eye, uniform (1 = straight gaze)"),
+        "open_aperture": ([1.0, 1.0], (0.0, 1.0), "aperture of an open eye, uniform (1 = straight gaze)"),
         "half_closed_aperture": (0.5, (0.0, 1.0), "mean aperture of a half-closed eye (normal, clipped to [0, 1])"),
         "half_closed_aperture_sd": (0.1, (0.0, 0.5), "sd of a half-closed eye's aperture"),
         "pupil_radius": ([1.2, 3.2], (0.8, 4.0), "mm"),
@@ -91,6 +97,8 @@ def defaults():
 
 
 def _check(value, default, bounds, where):
+    if default is None and bounds is not None:  # an optional range
+        return None if value is None else _check(value, [0.0, 0.0], bounds, where)
     if isinstance(default, bool):
         if not isinstance(value, bool):
             raise LashgenError(f"{where}: {value!r} must be true or false")

@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from lashgen.eye import APERTURES, Morphology, build_eye_region
+from lashgen.eye.morphology import fissure_height_for
 from lashgen.fileio import atomic_write_bytes
 from lashgen.model import default_prior, load_prior, sample_lashes
 from lashgen.camera import Camera, look_at
@@ -83,14 +84,24 @@ def draw_spec(config, seed, index):
     e = config["eye"]
     u = rng.random()
     if u < e["open"]:
-        aperture = _u(rng, e["open_aperture"])
+        aperture = float(rng.uniform(*e["open_aperture"]))  # one draw even for an empty range
     elif u < e["open"] + e["half_closed"]:
         aperture = e["half_closed_aperture"] + e["half_closed_aperture_sd"] * rng.normal()
     else:
         aperture = APERTURES["closed"]
-    morph = Morphology(fissure_width=_u(rng, e["fissure_width"]), fissure_height=_u(rng, e["fissure_height"]),
-                       canthal_tilt=_u(rng, e["canthal_tilt"]), aperture=float(np.clip(aperture, 0, 1)),
-                       pupil_radius=_u(rng, e["pupil_radius"]), side="left" if rng.random() < e["left"] else "right")
+    width = _u(rng, e["fissure_width"])
+    # the fissure height drawn here before the lid covers existed: one draw either way, so
+    # every later draw of a seed (camera, lights, ...) stays what it was
+    height = _u(rng, e["fissure_height"]) if e["fissure_height"] is not None else rng.uniform()
+    tilt = _u(rng, e["canthal_tilt"])
+    # the iris and the lid covers, from their own stream; they set the fissure height
+    er = stream(seed, "synth.eye", index)
+    iris, upper, lower = _u(er, e["iris_radius"]), _u(er, e["upper_lid_cover"]), _u(er, e["lower_lid_cover"])
+    if e["fissure_height"] is None:
+        height = float(np.clip(fissure_height_for(iris, upper, lower), *Morphology.spec()["fissure_height"][1:3]))
+    morph = Morphology(fissure_width=width, fissure_height=height, canthal_tilt=tilt,
+                       aperture=float(np.clip(aperture, 0, 1)), pupil_radius=_u(rng, e["pupil_radius"]),
+                       side="left" if rng.random() < e["left"] else "right", iris_radius=iris, upper_lid_cover=upper)
     lk = config["look"]
     from lashgen.render.textures import skin_tone
     from lashgen.render.scene import TEXTURE_BANK
@@ -130,6 +141,54 @@ def draw_spec(config, seed, index):
                       light_target=[float(v) for v in rig.target], light_scale=_u(rng, lt["intensity"]),
                       exposure_ev=_u(rng, x["ev"]), full_well=_u(rng, x["full_well"]),
                       read_noise=_u(rng, x["read_noise"]), render_seed=int(rng.integers(2 ** 31)))
+
+
+EYE_KEYPOINTS = ("pupil_centre", "limbus", "upper_margin_posterior", "lower_margin_posterior")
+
+
+def eye_keypoints(region, cam):
+    """Eye keypoints of a region seen by a camera, from the geometry alone: {name: (k, 2)
+    pixel coordinates} for the pupil centre (1 point), the visible limbus (k points from the
+    lateral side over the top, ``region._pupil_and_limbus``) and both lids' posterior margins
+    (inner to outer corner). Projections, not visibility: a margin point behind the
+    lashes is still given. A region without these landmarks (a loaded mesh) gives the ones
+    it has."""
+    out = {}
+    for name in EYE_KEYPOINTS:
+        if name not in region.landmarks:
+            continue
+        pts = np.atleast_2d(region.landmarks[name])
+        out[name] = cam.project(pts)[0]
+    return out
+
+
+def _ray_hits_polyline(origin, direction, polyline):
+    """Smallest t >= 0 with origin + t direction on the 2D polyline (k, 2), or nan."""
+    a, b = polyline[:-1], polyline[1:]
+    e = b - a
+    den = direction[0] * e[:, 1] - direction[1] * e[:, 0]
+    w = a - origin
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / den
+        s = (w[:, 0] * direction[1] - w[:, 1] * direction[0]) / den
+    ok = (np.abs(den) > 1e-12) & (t >= 0) & (s >= 0) & (s <= 1)
+    return float(t[ok].min()) if ok.any() else float("nan")
+
+
+def lid_covers(keypoints, cornea_half_height):
+    """How far each lid overlaps the visible cornea (mm), measured in the image: along the
+    line from the projected pupil centre to the limbus's top (bottom) point, the part of the
+    cornea's half-height beyond the upper (lower) posterior margin, scaled by the known
+    half-height (mm). Returns (upper, lower); nan where the line misses a margin."""
+    c = np.asarray(keypoints["pupil_centre"], dtype=np.float64)[0]
+    limbus = np.asarray(keypoints["limbus"], dtype=np.float64)
+    n = len(limbus)
+    out = []
+    for k, lid in ((n // 4, "upper"), (3 * n // 4, "lower")):
+        d = limbus[k] - c  # the cornea's half-height in the image, towards this lid
+        t = _ray_hits_polyline(c, d, np.asarray(keypoints[f"{lid}_margin_posterior"], dtype=np.float64))
+        out.append((1.0 - t) * cornea_half_height)
+    return tuple(out)
 
 
 def sample_paths(out_dir, index, *, linear=False, flat=False):
@@ -242,7 +301,9 @@ def encode_sample(spec, config, *, scratch, timings=None, eye=None, flat=False):
                    "classes": "8-bit PNG, 0 none, 1 upper lash, 2 lower lash",
                    "depth": "EXR channel Z (24-bit float), mm along the view axis, 0 = nothing",
                    "meta": "gzipped JSON; lash parameters to 6 significant digits, image points to 0.01 px, "
-                           "3D points to 0.1 um"},
+                           "3D points to 0.1 um",
+                   "eye": "pixel xy of the pupil centre, the visible limbus (from the lateral side over the top) "
+                          "and both lids' posterior margins (inner to outer corner), projected from the geometry"},
         "lashes": [{"id": i + 1, "eyelid": "upper" if lashes.eyelid[i] == 0 else "lower",
                     "params": significant(lashes.params_of(i), META_DIGITS),
                     "root": {"xy": uv[i, 0].round(2).tolist(), "depth": round(float(depth[i, 0]), 4),
@@ -252,6 +313,7 @@ def encode_sample(spec, config, *, scratch, timings=None, eye=None, flat=False):
                     "centerline": {"xy": uv[i].round(2).tolist(), "visible": vis[i].astype(int).tolist(),
                                    "points_mm": pts[i].round(4).tolist()}}
                    for i in range(len(lashes))],
+        "eye": {name: xy.round(2).tolist() for name, xy in eye_keypoints(eye, cam).items()},
     }
     data["meta"] = gzip.compress((json.dumps(meta, separators=(",", ":")) + "\n").encode("utf-8"), 6, mtime=0)
     lap("meta")

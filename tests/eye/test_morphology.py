@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from lashgen.errors import LashgenError
-from lashgen.eye.morphology import APERTURES, Morphology, random_morphology
+from lashgen.eye.morphology import (APERTURES, LOWER_LID_COVER_RANGE, UPPER_LID_COVER_RANGE, Morphology,
+                                    random_morphology)
 
 SPEC = Morphology.spec()
 
@@ -15,9 +16,24 @@ SPEC = Morphology.spec()
 def test_defaults_are_the_published_means_inside_their_ranges():
     m = Morphology()
     for name, (default, lo, hi, _) in SPEC.items():
-        assert getattr(m, name) == default and lo < default <= hi, name
+        assert getattr(m, name) == default and (default is None or lo < default <= hi), name
     # anthropometry.md: fissure 27.1 x 9.7 mm (Read et al. 2006), eyeball 24 mm, cornea 7.8 mm
     assert (m.fissure_width, m.fissure_height, 2 * m.eyeball_radius, m.cornea_radius) == (27.1, 9.7, 24.0, 7.8)
+    # the visible cornea 11.75 x 11 mm (schematic eye); the centred lids overlap it by 1.15 mm
+    # (upper, within 1-2 mm) and 0.15 mm (lower, within 0-1 mm)
+    assert 2 * (m.iris_radius + 0.25) == pytest.approx(11.75) and 2 * m.cornea_half_height == pytest.approx(11.0)
+    assert 1.0 < m.upper_cover < 2.0 and 0.0 < m.lower_lid_cover < 1.0
+    assert m.upper_cover + m.lower_lid_cover + m.fissure_height == pytest.approx(11.0)
+    assert Morphology(upper_lid_cover=1.8).upper_cover == 1.8
+
+
+def test_old_files_without_lid_covers_load_with_centred_lids():
+    old = {"version": 1, "fissure_width": 27.1, "fissure_height": 9.0, "canthal_tilt": 3.5, "aperture": 1.0,
+           "eyeball_radius": 12.0, "cornea_radius": 7.8, "iris_radius": 5.625, "pupil_radius": 1.8, "side": "left"}
+    m = Morphology.from_dict(old)
+    assert m.upper_lid_cover is None
+    assert m.upper_cover == pytest.approx(1.5) and m.lower_lid_cover == pytest.approx(0.5)
+    assert Morphology.from_dict(m.to_dict()) == m
 
 
 @pytest.mark.parametrize("name", sorted(SPEC))
@@ -79,8 +95,8 @@ def test_bad_files_are_one_line_errors_naming_file_and_field(data, message):
 def test_random_morphologies_stay_within_two_sd_of_the_published_means():
     draws = [random_morphology(np.random.default_rng([5, i])) for i in range(300)]
     # (mean, sd) each is drawn from (morphology.py's docstring and anthropometry.md)
-    for name, mean, sd in (("fissure_width", 27.1, 1.5), ("fissure_height", 9.7, 1.2), ("canthal_tilt", 3.5, 1.7),
-                           ("eyeball_radius", 12.0, 0.35), ("iris_radius", 5.9, 0.2)):
+    for name, mean, sd in (("fissure_width", 27.1, 1.5), ("canthal_tilt", 3.5, 1.7),
+                           ("eyeball_radius", 12.0, 0.35), ("iris_radius", 5.6, 0.21)):
         x = np.array([getattr(m, name) for m in draws])
         assert (x >= mean - 2 * sd - 1e-12).all() and (x <= mean + 2 * sd + 1e-12).all(), name
         # clipped (not truncated) at 2 sd: the mean stays, the sd is 0.96 sd, and 2.3 % of
@@ -90,4 +106,12 @@ def test_random_morphologies_stay_within_two_sd_of_the_published_means():
         assert np.mean(np.isclose(np.abs(x - mean), 2 * sd)) < 0.1, name
     assert {m.side for m in draws} == {"left", "right"}
     assert set(m.aperture for m in draws) <= {1.0, 0.85, 0.7}
+    # the lid covers are uniform over their published ranges, and set the fissure height:
+    # inside Read et al.'s 9.7 +- 2 x 1.2 mm, its mean within one sd of theirs
+    for name, (lo, hi) in (("upper_lid_cover", UPPER_LID_COVER_RANGE), ("lower_lid_cover", LOWER_LID_COVER_RANGE)):
+        x = np.array([getattr(m, name) for m in draws])
+        assert lo - 1e-9 <= x.min() and x.max() <= hi + 1e-9, name
+        assert abs(x.mean() - (lo + hi) / 2) < 4 * (hi - lo) / np.sqrt(12 * len(x)), name
+    h = np.array([m.fissure_height for m in draws])
+    assert 9.7 - 2.4 < h.min() and h.max() < 9.7 + 2.4 and abs(h.mean() - 9.7) < 1.2
     assert random_morphology(3) == random_morphology(3) != random_morphology(4)

@@ -179,3 +179,38 @@ def test_conjunctiva_continues_the_sclera_without_a_seam():
     w = conj.attributes["caruncle"]
     assert w.min() == 0.0 and w.max() > 0.99  # the pink caruncle fades in at the inner corner
     assert conj.vertices[w > 0.5, 0].max() < 0  # medial (-x on a left eye)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_drawn_lids_overlap_the_cornea_as_published(seed):
+    """In primary gaze the upper lid covers the top 1-2 mm of the visible cornea and the lower
+    lid sits at its bottom or up to 1 mm above (morphology.py's sources): the posterior
+    margins straight above and below the pupil of a random person say so, and the visible
+    cornea is 11.75 x 11 mm on average (wider than tall)."""
+    from lashgen.eye.morphology import LOWER_LID_COVER_RANGE, UPPER_LID_COVER_RANGE
+
+    m = random_morphology(np.random.default_rng([11, seed])).replace(aperture=1.0)
+    r = build_eye_region(m)
+    limbus = r.landmarks["limbus"]
+    width, height = np.ptp(limbus[:, 0]), np.ptp(limbus[:, 1])
+    assert width > height and height / width == pytest.approx(11.0 / 11.75)
+    for lid, (lo, hi), sign in (("upper", UPPER_LID_COVER_RANGE, 1), ("lower", LOWER_LID_COVER_RANGE, -1)):
+        post = r.landmarks[f"{lid}_margin_posterior"]
+        x0 = r.landmarks["pupil_centre"][0]
+        y_at_pupil = np.interp(x0, *(post[:, :2][np.argsort(post[:, 0])].T))
+        cover = height / 2 - sign * y_at_pupil
+        # at the pupil, not at the lid's peak (1.6 mm nasal): within 0.15 mm of the drawn cover
+        assert lo - 0.15 < cover < hi + 0.15, (lid, cover)
+
+
+def test_lid_margins_are_two_mm_wide_surfaces_with_the_lashes_rooting_on_them():
+    """The margin strip (the implantation area, part of the skin) is about 2 mm across at
+    the middle of the lid (posterior edge on the eyeball to anterior edge), and it is part
+    of the rendered skin mesh (its vertices are the skin's), so lash roots sit on the skin."""
+    r = build_eye_region()
+    for lid, (lo, hi) in (("upper", (1.6, 2.4)), ("lower", (1.4, 2.2))):
+        post, ant = r.landmarks[f"{lid}_margin_posterior"], r.landmarks[f"{lid}_margin"]
+        mid = len(post) // 2
+        assert lo < np.linalg.norm(ant[mid] - post[mid]) < hi, lid
+        skin = r.meshes["skin"].vertices[r.implantation_vertices[lid]]
+        assert np.array_equal(skin, r.implantation[lid].vertices)

@@ -16,12 +16,12 @@ def test_defaults_lie_inside_their_bounds_and_the_models_ranges(tmp_path):
 
     for sec, keys in SPEC.items():
         for key, (default, bounds, _) in keys.items():
-            if bounds is None or isinstance(default, bool):
+            if bounds is None or default is None or isinstance(default, bool):
                 continue
             lo, hi = (default if isinstance(default, list) else [default, default])
             assert bounds[0] <= lo <= hi <= bounds[1], (sec, key)
     spec = Morphology.spec()
-    for key in ("fissure_width", "fissure_height", "canthal_tilt", "pupil_radius"):
+    for key in ("fissure_width", "canthal_tilt", "pupil_radius", "iris_radius", "upper_lid_cover"):
         lo, hi = defaults()["eye"][key]
         assert spec[key][1] <= lo < hi <= spec[key][2], key
     iris = defaults()["look"]["iris"]

@@ -82,3 +82,24 @@ def test_meta_holds_cameras_keypoints_and_parameters(rendered_twice):
     assert set(lash["params"]) >= {"u", "v", "length", "curvature", "yaw", "pitch", "roll", "thickness"}
     inst = read_png(a / ra["instances"])
     assert inst.dtype == np.uint16 and inst.max() <= len(meta["lashes"])
+
+
+def test_meta_holds_the_eye_keypoints_and_they_measure_the_drawn_lid_covers(rendered_twice):
+    """The meta's eye labels (pupil centre, limbus, posterior lid margins in pixels) give back
+    the lid-cornea overlap the sample's person was drawn with, read in the image."""
+    from lashgen.eye import Morphology
+    from lashgen.synth.sample import lid_covers
+
+    a, _, ra, _ = rendered_twice
+    meta = read_meta(a / ra["meta"])
+    eye = {k: np.asarray(v) for k, v in meta["eye"].items()}
+    assert eye["pupil_centre"].shape == (1, 2) and eye["limbus"].shape[1] == 2
+    assert eye["upper_margin_posterior"].shape == eye["lower_margin_posterior"].shape
+    m = Morphology.from_dict(meta["spec"]["morphology"])
+    up, lo = lid_covers(eye, m.cornea_half_height)
+    if m.aperture == 1.0:
+        assert up == pytest.approx(m.upper_cover, abs=0.4) and lo == pytest.approx(m.lower_lid_cover, abs=0.4)
+    # the pupil centre lies inside the limbus in the image
+    lim = eye["limbus"]
+    assert lim[:, 0].min() < eye["pupil_centre"][0, 0] < lim[:, 0].max()
+    assert lim[:, 1].min() < eye["pupil_centre"][0, 1] < lim[:, 1].max()
