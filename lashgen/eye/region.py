@@ -97,6 +97,10 @@ CORNER_MARGIN = 0.45  # mm
 MARGIN_LEAN = {"upper": 0.85, "lower": 0.7}  # mm
 MARGIN_TAPER = 0.35  # exponent of sin(pi t)
 MARGIN_BULGE = 0.12  # outward bulge of the rounded margin, fraction of its width
+# The skin mesh's per-vertex ``margin`` weight (1 on the margin strip) fades out over
+# MARGIN_FADE mm of skin in front of the anterior edge: the renderer blends the redder, moister
+# margin look in by it (a choice: the margin's colour ends within a few tenths of a mm)
+MARGIN_FADE = 0.35  # mm
 
 # -- skin away from the margins (depth z as a function of x, y, mm)
 # Lid skin lies on the eyeball LID_SKIN mm thick (upper-lid skin and orbicularis, a choice) and
@@ -692,16 +696,21 @@ def build_eye_region(morphology=None, *, detail=2):
         landmarks[f"{lid}_margin_posterior"] = grid[:, 0].copy()
         meshes[f"tear_{lid}"] = _tear_meniscus(grid, TEAR_RADIUS[lid], f"tear_{lid}")
     # skin: both lids; orient faces outward (towards +z on average)
-    verts, faces, off = [], [], 0
+    verts, faces, off, margin = [], [], 0, []
     for g in skin_parts:
         nu, nk, _ = g.shape
+        # the margin weight: 1 on the margin strip, fading out over MARGIN_FADE mm of skin
+        # in front of its anterior edge
+        d = np.linalg.norm(g - g[:, n_v - 1:n_v], axis=2)
+        d[:, :n_v] = 0.0
+        margin.append(np.exp(-(d / MARGIN_FADE) ** 2).ravel())
         verts.append(g.reshape(-1, 3))
         f = grid_faces(nu, nk)
         faces.append(_outward_orientation(g.reshape(-1, 3), f, np.tile([0.0, 0.0, 1.0], (nu * nk, 1))) + off)
         off += nu * nk
     sv = np.concatenate(verts)
     skin_uv = sv[:, :2] / SKIN_UV_SPAN + 0.5  # planar texture coordinates
-    meshes["skin"] = Mesh("skin", sv, np.concatenate(faces), skin_uv, "skin")
+    meshes["skin"] = Mesh("skin", sv, np.concatenate(faces), skin_uv, "skin", {"margin": np.concatenate(margin)})
     landmarks["pupil_centre"], landmarks["limbus"] = _pupil_and_limbus(m)
     landmarks["inner_corner"] = landmarks["upper_margin"][0].copy()
     landmarks["outer_corner"] = landmarks["upper_margin"][-1].copy()

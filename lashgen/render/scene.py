@@ -187,6 +187,7 @@ SCLERA_RETINT = 0.15  # green/blue scale per unit of Look.sclera_redness away fr
 # dielectric, so that light sources reflected in it (catchlights) come from light sampling,
 # not from rare specular bounces, and render without speckle (blurs the iris well under a px)
 CORNEA_IOR, CORNEA_ALPHA = 1.376, 0.02
+TEAR_IOR, TEAR_ALPHA = 1.336, 0.03
 PUPIL_ALBEDO = 0.004  # nearly black: the retina returns almost nothing at these angles
 
 
@@ -220,10 +221,31 @@ def material_dicts(mi, look):
         "pupil": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [PUPIL_ALBEDO] * 3}},
         "cornea": {"type": "roughdielectric", "distribution": "ggx", "alpha": CORNEA_ALPHA, "int_ior": CORNEA_IOR,
                    "ext_ior": 1.0},
-        # tear meniscus: a wet, glossy film over pink tissue
-        "tear": {"type": "principled", "base_color": {"type": "rgb", "value": [0.55, 0.30, 0.27]},
-                 "roughness": 0.04, "specular": 0.6, "clearcoat": 1.0, "clearcoat_gloss": 1.0},
+        # tear meniscus: clear tear fluid (refractive index 1.336, as water) along the
+        # posterior lid margins, a thin rough dielectric like the cornea so the lights'
+        # reflections in it (the bright wet line) come from light sampling
+        "tear": {"type": "roughdielectric", "distribution": "ggx", "alpha": TEAR_ALPHA, "int_ior": TEAR_IOR,
+                 "ext_ior": 1.0},
     }
+
+
+# Lid margin: the skin's tone pulled halfway towards the pink of the moist mucosa at the
+# posterior edge (MARGIN_MUCOSA, linear RGB), a little glossier than the skin (set by hand
+# against photographs of lid margins: redder and shinier than the lid skin, no measured source)
+MARGIN_MUCOSA, MARGIN_MIX = (0.50, 0.19, 0.17), 0.5
+MARGIN_ROUGHNESS, MARGIN_CLEARCOAT = 0.35, 0.5
+
+
+def lid_margin_blend(skin, look):
+    """The skin BSDF dict blended into the lid margins' redder, moister look by the skin
+    mesh's per-vertex ``margin`` weight (1 on the margin strip, 0 a few tenths of a mm
+    in front of it)."""
+    tone = np.asarray(look.skin_tone, dtype=np.float64)
+    colour = (1 - MARGIN_MIX) * tone * np.array([1.05, 0.85, 0.85]) + MARGIN_MIX * np.asarray(MARGIN_MUCOSA)
+    margin = {"type": "principled", "base_color": {"type": "rgb", "value": np.clip(colour, 0, 1).tolist()},
+              "roughness": MARGIN_ROUGHNESS, "specular": 0.5, "clearcoat": MARGIN_CLEARCOAT, "clearcoat_gloss": 0.8}
+    return {"type": "blendbsdf", "weight": {"type": "mesh_attribute", "name": "vertex_margin"},
+            "bsdf_0": skin, "bsdf_1": margin}
 
 
 def mesh_shape(mi, mesh, bsdf):
@@ -413,6 +435,8 @@ def build_scene(mi, eye, lashes, cameras, lights, look, *, spp=64, max_depth=8, 
                 bsdf = mats.get(mesh.material)
                 if bsdf is None:
                     raise LashgenError(f"eye mesh {name!r}: unknown material {mesh.material!r}")
+                if mesh.material == "skin" and "margin" in getattr(mesh, "attributes", {}):
+                    bsdf = lid_margin_blend(bsdf, look)
                 scene[f"eye_{name}"] = mesh_shape(mi, mesh, bsdf)
         if has_lashes:
             curves = lashes if isinstance(lashes, LashCurves) else lash_curves(lashes, look)

@@ -117,6 +117,8 @@ SCLERA_CORNER_WIDTH = 0.12  # u, 1/e half-width of the corners' redder, veined z
 # redness) and carries most of the visible vessels. Hand-set against photographs: no
 # measured source.
 CORNER_HYPERAEMIA = np.array([0.02, 0.16, 0.14], np.float32)
+LIMBAL_GREY = 0.14  # darkening of the greyish limbal zone at the limbus
+PERIPHERY_DARKENING = 0.15  # darkening from the limbus to the canthi (v 0 -> 0.35)
 VEIN_COLOUR = np.array([0.55, 0.08, 0.07], np.float32)
 
 
@@ -127,10 +129,14 @@ def sclera_texture(rng, *, size=(512, 1024), vein_density=1.0, redness=0.3):
     h, w = size
     v = np.linspace(0, 1, h, dtype=np.float32)[:, None]
     u = np.linspace(0, 1, w, dtype=np.float32)[None, :]
-    base = np.array([0.66, 0.63, 0.60], np.float32)
+    base = np.array([0.60, 0.58, 0.56], np.float32)
     tint = fbm(rng, (h, w), 6, octaves=4, periodic_x=True)
     alb = np.broadcast_to(base, (h, w, 3)).copy()
-    alb *= (1 + 0.03 * tint)[..., None]
+    alb *= (1 + 0.05 * tint)[..., None]
+    # the limbal zone: the sclera thins and greys where it meets the cornea (about 0.7 mm)
+    alb *= 1 - (LIMBAL_GREY * np.exp(-(v / 0.025) ** 2))[..., None] * np.array([1.0, 0.9, 0.75], np.float32)
+    # thicker, more vascular conjunctiva over the periphery: a little darker towards the back
+    alb *= (1 - PERIPHERY_DARKENING * np.clip(v / 0.35, 0, 1) ** 1.5)[..., None]
     # yellow-pink and greyer towards the back
     alb *= (1 - np.clip(v * 2.2, 0, 1)[..., None] * np.array([0.06, 0.16, 0.24], np.float32))
     du = np.minimum(np.abs(u - SCLERA_CORNERS_U[0]), np.abs(u - SCLERA_CORNERS_U[1]))
@@ -190,9 +196,13 @@ def iris_texture(rng, colour="brown", *, size=(256, 1024)):
     alb *= (1 + 0.18 * fine)[..., None]
     crypt = np.clip(fbm(rng, (h, w), 14, octaves=2, periodic_x=True, aspect=(1.0, 4.0)) - 1.2, 0, None)
     alb *= (1 - np.clip(crypt * 1.2, 0, 0.5) * (v > collarette_r))[..., None]
-    # pupillary ruff (dark) and the limbal ring
+    # contraction furrows: a few faint concentric rings in the ciliary zone
+    furrow = np.sin(2 * np.pi * (v - collarette_r) / 0.11 + 0.8 * fbm(rng, (h, w), 3, octaves=2, periodic_x=True))
+    alb *= (1 - 0.12 * np.clip(furrow, 0, 1) ** 4 * (v > collarette_r + 0.05))[..., None]
+    # pupillary ruff (dark) and the limbal ring: the iris darkens over its outer fifth to a
+    # dark rim (the limbal ring seen in most eyes, darker and wider in young ones)
     alb *= (1 - 0.8 * np.exp(-(v / 0.035) ** 2))[..., None]
-    alb *= (1 - 0.65 * np.clip((v - 0.8) / 0.2, 0, 1) ** 1.5)[..., None]
+    alb *= (1 - 0.8 * np.clip((v - 0.78) / 0.22, 0, 1) ** 1.3)[..., None]
     return np.clip(alb, 0, 1).astype(np.float32)
 
 

@@ -81,8 +81,9 @@ def test_iris_has_its_colour_a_dark_pupil_ring_and_a_limbal_ring(colour):
 
 def test_sclera_is_bright_near_the_limbus_and_yellows_towards_the_back():
     s = T.sclera_texture(np.random.default_rng(8), size=(128, 256), vein_density=0.0)
-    front, back = s[:10].reshape(-1, 3).mean(axis=0), s[-10:].reshape(-1, 3).mean(axis=0)
-    assert luminance(front) > 0.55 and (front > 0.5).all()
+    front, back = s[8:16].reshape(-1, 3).mean(axis=0), s[-10:].reshape(-1, 3).mean(axis=0)
+    assert luminance(front) > 0.5 and (front > 0.48).all()
+    assert luminance(s[0].mean(axis=0)) < 0.95 * luminance(front)  # the greyer limbal zone
     assert back[2] / back[0] < front[2] / front[0]  # less blue at the back: yellowing
     # veins (drawn after the base from the same rng) darken green and blue far more than red
     veined = T.sclera_texture(np.random.default_rng(8), size=(128, 256), vein_density=2.0)
