@@ -229,10 +229,10 @@ def material_dicts(mi, look):
     }
 
 
-# Lid margin: the skin's tone pulled halfway towards the pink of the moist mucosa at the
+# Lid margin: the skin's tone pulled a third of the way towards the pink of the moist mucosa at the
 # posterior edge (MARGIN_MUCOSA, linear RGB), a little glossier than the skin (set by hand
 # against photographs of lid margins: redder and shinier than the lid skin, no measured source)
-MARGIN_MUCOSA, MARGIN_MIX = (0.50, 0.19, 0.17), 0.5
+MARGIN_MUCOSA, MARGIN_MIX = (0.50, 0.19, 0.17), 0.35
 MARGIN_ROUGHNESS, MARGIN_CLEARCOAT = 0.35, 0.5
 
 

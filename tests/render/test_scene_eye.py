@@ -1,6 +1,8 @@
 """The rendered eye region (lashgen/render/scene.py materials on lashgen/eye/region.py
 meshes): what a person looking at the image would notice."""
 
+import copy
+
 import numpy as np
 import pytest
 
@@ -73,3 +75,39 @@ def test_the_white_of_the_eye_has_no_step_beside_the_iris(front_renders, eye):
             noise = np.std(sa - sb) / np.sqrt(2)  # of one step value
             assert np.abs(sa).max() < 5 * noise, (np.abs(sa).max(), noise)
         assert luminance(a)[rows][:, cols].mean() > 0.2 * luminance(a).max()  # the lit white, not a gap
+
+
+def test_the_upper_lid_shadows_the_eyeball_below_it(mi, eye, studio):
+    """Under the studio rig's lights (key and top light from above), the white of the eye
+    just below the upper lid's margin gets less light than it would without the lids, and
+    the shadow fades within a few mm (13-17 % at 0.5 mm, 5 % at 2 mm in a 480x240 render)."""
+    from lashgen.render import scene as S
+
+    cam = Camera(WIDTH, HEIGHT, float(np.degrees(2 * np.arctan(15.0 / DISTANCE))),
+                 look_at([0.0, 0.0, 11.0 + DISTANCE], [0.0, 0.0, 11.0], [0.0, 1.0, 0.0]), 0.0, DISTANCE, "front")
+    bank = S._sclera_bank
+    S._sclera_bank = lambda v: np.full_like(bank(v), 0.6)
+    try:
+        shots = []
+        for drop in ((), ("skin", "tear_upper", "tear_lower")):
+            region = copy.copy(eye)
+            region.meshes = {k: v for k, v in eye.meshes.items() if k not in drop}
+            scene, _ = S.build_scene(mi, region, None, [cam], studio.lights, S.Look(), spp=32, target=studio.target)
+            shots.append(luminance(np.asarray(mi.render(scene, spp=32, seed=3), dtype=np.float64)))
+    finally:
+        S._sclera_bank = bank
+    ratio = shots[0] / np.maximum(shots[1], 1e-6)
+    upper = eye.landmarks["upper_margin_posterior"]
+    r = eye.eyeball_radius
+
+    def lit(below):
+        out = []
+        for x in (-8.0, -7.0, 7.0, 8.0):
+            y = np.interp(x, upper[:, 0], upper[:, 1]) - below
+            (u, v), = cam.project(np.array([[x, y, np.sqrt(r * r - x * x - y * y)]]))[0]
+            out.append(ratio[int(v) - 1:int(v) + 2, int(u) - 1:int(u) + 2].mean())
+        return np.array(out)
+
+    near, far = lit(0.5), lit(2.5)
+    assert (near < 0.92).all(), near
+    assert (near < far - 0.04).all(), (near, far)
