@@ -2,7 +2,7 @@
 
     python tools/figure_eye.py render --dir /tmp/after [--indices 2 5 11] [--spp 32]
     python tools/figure_eye.py combine --before /tmp/before --after /tmp/after \
-        --out docs/figures/eye_before_after.png
+        --names 'synth_*.png' --width 800 --out docs/figures/eye_before_after_synth.png
 
 ``render`` writes, for each synth sample of run seed 0 (480x360, ``--spp``), its image, and
 the capture view ``cam05`` of seed 2718 (1024x768, 16 spp, the eye's middle cropped to
@@ -42,15 +42,20 @@ def render(out, indices, spp):
         write_png(out / f"capture_{CAPTURE_SEED}_{CAPTURE_VIEW}.png", img[184:584, 192:832])
 
 
-def combine(before, after, out, *, width=960):
+def combine(before, after, out, *, width=960, names="*.png"):
+    """One PNG of before | after pairs, one row each, ``width`` px wide, quantised to a
+    256-colour palette (the renders' noise makes full-colour PNGs of them ~10x larger)."""
+    from PIL import Image
+
     rows = []
-    for p in sorted(Path(after).glob("*.png")):
+    for p in sorted(Path(after).glob(names)):
         a, b = read_png(Path(before) / p.name), read_png(p)
         pair = np.concatenate([a, np.full((a.shape[0], 8, 3), 255, np.uint8), b], axis=1)
         scale = width / pair.shape[1]
         rows.append(cv2.resize(pair, (width, int(round(pair.shape[0] * scale))), interpolation=cv2.INTER_AREA))
         rows.append(np.full((8, width, 3), 255, np.uint8))
-    write_png(out, np.concatenate(rows[:-1], axis=0))
+    img = Image.fromarray(np.concatenate(rows[:-1], axis=0)).quantize(256, method=Image.Quantize.MEDIANCUT)
+    img.save(out, optimize=True)
     print(f"wrote {out}")
 
 
@@ -66,11 +71,12 @@ def main():
     c.add_argument("--after", required=True)
     c.add_argument("--out", required=True)
     c.add_argument("--width", type=int, default=960)
+    c.add_argument("--names", default="*.png", help="which pictures (a glob), e.g. 'synth_*.png'")
     args = ap.parse_args()
     if args.cmd == "render":
         render(args.dir, args.indices, args.spp)
     else:
-        combine(args.before, args.after, args.out, width=args.width)
+        combine(args.before, args.after, args.out, width=args.width, names=args.names)
 
 
 if __name__ == "__main__":
