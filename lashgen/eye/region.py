@@ -88,16 +88,17 @@ MARGIN_LIFT = 0.03  # mm off the support, so the margin never dips into the eyeb
 # Width of the margin strip from its posterior edge (on the eyeball) to its anterior edge
 # (lashes grow on the anterior part): CORNER_MARGIN at the canthi plus the upper / lower lid's
 # MARGIN_WIDTH at the middle, tapering as sin(pi t)^0.35; the anterior edge also leans away
-# from the fissure by MARGIN_LEAN. Default eye, at the middle: 1.95 / 1.5 mm (upper / lower)
-# out from the support and 0.3 / 0.7 mm aside, a strip ~2.0 / 1.7 mm across: the widths
+# from the fissure by MARGIN_LEAN. Default eye, at the middle: 1.75 / 1.5 mm (upper / lower)
+# out from the support and 0.85 / 0.7 mm aside, a strip ~1.9 / 1.7 mm across: the widths
 # model/prior.py's lash-root v profiles assume (~2 / 1.7 mm); lid margins are about 2 mm thick
-# (a choice: anthropometry.md has no figure). The upper margin faces nearly straight down
-# (lean 0.3 mm), so the lid overhangs the eyeball and shadows it under light from above: with
-# the studio rig the white 0.5 mm below the margin gets 13-17 % less light than without the
-# lids (0.85 mm of lean gave 6-11 %; tests/render/test_scene_eye.py holds it).
-MARGIN_WIDTH = {"upper": 1.5, "lower": 1.05}  # mm
+# (a choice: anthropometry.md has no figure). The upper lid overhangs the eyeball a little:
+# with the studio rig the white 0.2 mm below the margin gets 7-15 % less light than without
+# the lids (tests/render/test_scene_eye.py). A margin facing straight down (less lean) would
+# shadow more, but its faces then turn edge-on to the eyeball's radial direction and the
+# implantation area's outward orientation, hence the lashes' frames, becomes ambiguous.
+MARGIN_WIDTH = {"upper": 1.3, "lower": 1.05}  # mm
 CORNER_MARGIN = 0.45  # mm
-MARGIN_LEAN = {"upper": 0.3, "lower": 0.7}  # mm
+MARGIN_LEAN = {"upper": 0.85, "lower": 0.7}  # mm
 MARGIN_TAPER = 0.35  # exponent of sin(pi t)
 MARGIN_BULGE = 0.12  # outward bulge of the rounded margin, fraction of its width
 # The skin mesh's per-vertex ``margin`` weight (1 on the margin strip) fades out over

@@ -103,10 +103,7 @@ def test_keypoints_land_on_lash_pixels(sharp, lashes):
         sel = vis[:, j]
         assert sel.mean() > 0.5
         hood = neighbourhood(lab.alpha, uv[sel, j])
-        # a few tapered tips end thinner than the rays' spacing: 96.4 % of the visible tips had
-        # lash coverage in their 3x3 pixels with the default eye's downward-facing upper margin
-        # (6 misses of 168), 97.1 % before it (5 of 172)
-        assert (hood.max(axis=1) > 0).mean() > 0.96
+        assert (hood.max(axis=1) > 0).mean() > 0.97
 
 
 def test_hidden_points_are_not_visible(sharp, lashes):

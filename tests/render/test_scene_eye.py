@@ -80,7 +80,7 @@ def test_the_white_of_the_eye_has_no_step_beside_the_iris(front_renders, eye):
 def test_the_upper_lid_shadows_the_eyeball_below_it(mi, eye, studio):
     """Under the studio rig's lights (key and top light from above), the white of the eye
     just below the upper lid's margin gets less light than it would without the lids, and
-    the shadow fades within a few mm (13-17 % at 0.5 mm, 5 % at 2 mm in a 480x240 render)."""
+    the shadow fades within a few mm (7-15 % at 0.2 mm, 2-4 % at 2 mm in a 480x240 render)."""
     from lashgen.render import scene as S
 
     cam = Camera(WIDTH, HEIGHT, float(np.degrees(2 * np.arctan(15.0 / DISTANCE))),
@@ -108,6 +108,6 @@ def test_the_upper_lid_shadows_the_eyeball_below_it(mi, eye, studio):
             out.append(ratio[int(v) - 1:int(v) + 2, int(u) - 1:int(u) + 2].mean())
         return np.array(out)
 
-    near, far = lit(0.5), lit(2.5)
-    assert (near < 0.92).all(), near
-    assert (near < far - 0.04).all(), (near, far)
+    near, far = lit(0.2), lit(2.5)
+    assert (near < 0.95).all(), near
+    assert (near < far - 0.03).all(), (near, far)
