@@ -7,7 +7,8 @@ Geometry in mm in lashgen's eye frame: origin at the eyeball centre, +z out of t
 Pieces (each a ``Mesh`` tagged with the material it should get):
 - ``sclera``, ``cornea`` (closed dielectric volume: cap + back), ``iris``, ``pupil``;
 - ``conjunctiva``: the wet tissue filling the eye corners where the fissure is wider
-  than the eyeball (with the caruncle at the inner corner);
+  than the eyeball, blended smoothly into the eyeball and textured as the sclera (no seam),
+  with the pink caruncle faded in at the inner corner;
 - ``skin``: upper and lower lid skin with their margins, joined at the corners;
 - the lash implantation areas (one ``ImplantationArea`` per lid): the lid-margin strip
   from its posterior edge (on the eyeball, v = 0) to just past its anterior edge, where
@@ -20,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from lashgen.eye.implantation import ImplantationArea
-from lashgen.eye.morphology import Morphology
+from lashgen.eye.morphology import LIMBUS_MARGIN, VISIBLE_CORNEA_ASPECT, Morphology
 from lashgen.polyline import resample
 
 LIDS = ("upper", "lower")
@@ -28,7 +29,8 @@ LIDS = ("upper", "lower")
 # Where the numbers below come from. Anatomical figures are from
 # shared/reference/anthropometry.md; the rest is modelling choice, said as such, with what it
 # was tuned to. "The default eye" is Morphology(): fissure 27.1 x 9.7 mm, eyeball radius 12 mm,
-# iris radius 5.9 mm, so the limbus (iris + LIMBUS_MARGIN) has radius 6.15 mm.
+# iris radius 5.625 mm, so the limbus (iris + LIMBUS_MARGIN) has radius 5.875 mm (the visible
+# cornea 11.75 mm wide; the sclera overlaps it at the top and bottom, 11 mm tall).
 
 # -- fissure outline (front view), in fractions of the fissure width w / height h
 # The canthal chord's middle sits CHORD_CENTRE_X * w lateral of the pupil centre and
@@ -44,12 +46,10 @@ CHORD_CENTRE_Y = -0.6  # mm
 # fullness values are choices matching front photographs.
 UPPER_PEAK, UPPER_FULLNESS = 0.47, 0.72
 LOWER_PEAK, LOWER_FULLNESS = 0.56, 0.95
-# The fissure height splits 41 % above the pupil centre, 59 % below: on the default eye the
-# upper margin peaks 4.0 mm above the pupil centre, 2.2 mm below the top of the 6.15 mm limbus
-# (anthropometry.md: upper lid 2-3 mm below the top of the cornea), and the lower margin 5.7 mm
-# below it, 0.4 mm above the limbus' bottom (anthropometry.md: at or 1 mm above its bottom).
-UPPER_SHARE = 0.41
-LOWER_SHARE = 0.59
+# The upper margin peaks Morphology.upper_cover below the top of the visible cornea
+# (Morphology.cornea_half_height above the pupil centre), the lower margin fissure_height below
+# that: on the default eye (centred) 5.5 - 1.15 = 4.35 mm above the pupil centre and 5.35 mm
+# below it, 0.15 mm above the cornea's bottom (morphology.py says where the covers come from).
 # A closed eye keeps this slit (mm) between the margins at the middle, narrowing as
 # sin(pi t)^0.5 to the canthi, so the two lash rows and lid margins never intersect (a choice).
 CLOSED_SLIT = 0.25
@@ -63,14 +63,26 @@ CLOSED_SLIT = 0.25
 CONJUNCTIVA_REACH = 2.5  # mm
 CONJUNCTIVA_MEDIAL, CONJUNCTIVA_LATERAL = 1.38, 1.12  # x eyeball radius, half-widths at least
 CONJUNCTIVA_HEIGHT, CONJUNCTIVA_DEPTH = 0.95, 0.90  # x eyeball radius
+# In the middle the conjunctiva sinks back by CONJUNCTIVA_SINK * exp(-(x / (CONJUNCTIVA_SINK_X
+# r))^4) mm, so that around the cornea it lies more than SUPPORT_BLEND behind the eyeball (the
+# eyeball alone is the surface there, up to 1.2 mm outside the limbus) while the corners (beyond
+# 0.85 r, where the sink is under 0.2 mm) keep their shape (a choice)
+CONJUNCTIVA_SINK, CONJUNCTIVA_SINK_X = 1.5, 0.67  # mm, x eyeball radius
 # The caruncle, a Gaussian bump CARUNCLE_HEIGHT mm high whose centre is CARUNCLE_INSET mm
 # lateral of the medial canthus and 0.4 mm below the pupil's level, with 1/e half-widths
 # 1.6 x 1.3 mm (a choice, no figure in anthropometry.md).
 CARUNCLE_HEIGHT, CARUNCLE_INSET, CARUNCLE_Y = 1.3, 2.2, -0.4  # mm
 CARUNCLE_HALF_WIDTHS = (1.6, 1.3)  # mm, x and y
-# Sharpness (1/mm) of the smooth maximum of eyeball and conjunctiva depths: it blends them
-# over ~1 / 2.5 = 0.4 mm, so the margins pass from one onto the other without a kink.
-SUPPORT_BLEND = 2.5
+# Width (mm) of the smooth maximum of eyeball and conjunctiva depths (a polynomial smooth
+# max: exactly the larger of the two where they differ by more than SUPPORT_BLEND, blended over
+# that depth difference where they meet), so the margins pass from one onto the other without
+# a kink, and the eyeball is exactly the eyeball away from the corners.
+SUPPORT_BLEND = 1.0  # mm
+# The conjunctiva mesh is that support surface wherever it is not the eyeball itself (there
+# the sclera mesh is the surface); its caruncle weight fades from 0 to 1 as the caruncle's
+# bump rises from CARUNCLE_EDGE[0] to CARUNCLE_EDGE[1] of its height (a choice: a soft edge
+# about 0.8 mm wide on the default eye, like the pink fading into the white in photographs)
+CARUNCLE_EDGE = (0.15, 0.7)
 
 # -- lid-margin strip (the implantation areas)
 MARGIN_LIFT = 0.03  # mm off the support, so the margin never dips into the eyeball mesh
@@ -80,12 +92,20 @@ MARGIN_LIFT = 0.03  # mm off the support, so the margin never dips into the eyeb
 # from the fissure by MARGIN_LEAN. Default eye, at the middle: 1.75 / 1.5 mm (upper / lower)
 # out from the support and 0.85 / 0.7 mm aside, a strip ~1.9 / 1.7 mm across: the widths
 # model/prior.py's lash-root v profiles assume (~2 / 1.7 mm); lid margins are about 2 mm thick
-# (a choice: anthropometry.md has no figure).
+# (a choice: anthropometry.md has no figure). The upper lid overhangs the eyeball a little:
+# with the studio rig the white 0.2 mm below the margin gets 7-15 % less light than without
+# the lids (tests/render/test_scene_eye.py). A margin facing straight down (less lean) would
+# shadow more, but its faces then turn edge-on to the eyeball's radial direction and the
+# implantation area's outward orientation, hence the lashes' frames, becomes ambiguous.
 MARGIN_WIDTH = {"upper": 1.3, "lower": 1.05}  # mm
 CORNER_MARGIN = 0.45  # mm
 MARGIN_LEAN = {"upper": 0.85, "lower": 0.7}  # mm
 MARGIN_TAPER = 0.35  # exponent of sin(pi t)
 MARGIN_BULGE = 0.12  # outward bulge of the rounded margin, fraction of its width
+# The skin mesh's per-vertex ``margin`` weight (1 on the margin strip) fades out over
+# MARGIN_FADE mm of skin in front of the anterior edge: the renderer blends the redder, moister
+# margin look in by it (a choice: the margin's colour ends within a few tenths of a mm)
+MARGIN_FADE = 0.35  # mm
 
 # -- skin away from the margins (depth z as a function of x, y, mm)
 # Lid skin lies on the eyeball LID_SKIN mm thick (upper-lid skin and orbicularis, a choice) and
@@ -131,12 +151,15 @@ LOWER_CREASE_DEPTH, LOWER_CREASE_R, LOWER_CREASE_WIDTH = 0.3, 6.0, 1.6  # mm
 TEAR_RADIUS = {"upper": 0.12, "lower": 0.22}
 
 # -- globe (mm)
-LIMBUS_MARGIN = 0.25  # limbus radius = iris radius + this (the sclera overlaps the iris rim)
 SCLERA_EXTENT = 0.92  # the sclera covers polar angles up to 0.92 pi from the gaze axis
+# the sclera texture's u seam lies straight up (phi = pi / 2), under the upper lid, so that the
+# conjunctiva at both canthi, textured with the same mapping, never straddles it
+SCLERA_PHI0 = np.pi / 2
 IRIS_SETBACK = 0.75  # iris plane behind the limbus plane (the anterior chamber in front)
 CORNEA_BACK = 0.15  # the closed cornea volume ends this far behind the iris plane
 IRIS_CONE = 0.12  # the pupil margin sits this much forward of the iris root
 SKIN_UV_SPAN = 80.0  # mm of skin across the planar texture coordinates
+LIMBUS_POINTS = 64  # points of the limbus landmark (the visible cornea's outline)
 
 
 @dataclass
@@ -149,12 +172,16 @@ class Mesh:
     faces: np.ndarray
     uv: np.ndarray | None = None
     material: str = "skin"
+    # per-vertex scalar attributes {name: (n,) float} the material may read (e.g. the
+    # conjunctiva's caruncle weight); the renderer hands them over as vertex_<name>
+    attributes: dict = field(default_factory=dict)
 
     def transformed(self, matrix):
         m = np.asarray(matrix, dtype=np.float64)
         verts = self.vertices @ m[:3, :3].T + m[:3, 3]
         faces = self.faces if np.linalg.det(m[:3, :3]) > 0 else self.faces[:, ::-1].copy()
-        return Mesh(self.name, verts, faces, None if self.uv is None else self.uv.copy(), self.material)
+        return Mesh(self.name, verts, faces, None if self.uv is None else self.uv.copy(), self.material,
+                    {k: np.array(a, copy=True) for k, a in self.attributes.items()})
 
 
 @dataclass
@@ -259,8 +286,8 @@ def fissure_outline(m, t):
     medial = np.array([CHORD_CENTRE_X * w, CHORD_CENTRE_Y]) - d / 2
     chord = medial[None] + t[:, None] * d[None]
     normal = np.array([-np.sin(tilt), np.cos(tilt)])
-    # upper lid peak slightly nasal of the pupil, lower lid lowest slightly lateral; the
-    # height splits UPPER_SHARE above the pupil, LOWER_SHARE below (see the top)
+    # upper lid peak slightly nasal of the pupil, upper_lid_cover below the visible cornea's
+    # top; lower lid lowest slightly lateral, the fissure height below the upper peak
     up = _bump(t, UPPER_PEAK, UPPER_FULLNESS)
     lo = _bump(t, LOWER_PEAK, LOWER_FULLNESS)
     y_chord = chord[:, 1]
@@ -268,8 +295,9 @@ def fissure_outline(m, t):
     t_peak_l = t[np.argmax(lo)]
     chord_y_peak_u = medial[1] + t_peak_u * d[1]
     chord_y_peak_l = medial[1] + t_peak_l * d[1]
-    h_up = UPPER_SHARE * h - chord_y_peak_u
-    h_lo = LOWER_SHARE * h + chord_y_peak_l
+    y_up = m.cornea_half_height - m.upper_cover
+    h_up = y_up - chord_y_peak_u
+    h_lo = h - y_up + chord_y_peak_l
     upper_open = chord + normal[None] * (h_up * up)[:, None]
     lower = chord - normal[None] * (h_lo * lo)[:, None]
     # closing: the upper margin comes down onto the lower one, keeping a CLOSED_SLIT slit
@@ -297,11 +325,16 @@ def _conjunctiva_z(x, y, m):
     medial_canthus, lateral_canthus = (CHORD_CENTRE_X - 0.5) * w, (CHORD_CENTRE_X + 0.5) * w
     ax = np.where(x < 0, np.maximum(CONJUNCTIVA_MEDIAL * r, -medial_canthus + CONJUNCTIVA_REACH),
                   np.maximum(CONJUNCTIVA_LATERAL * r, lateral_canthus + CONJUNCTIVA_REACH))
-    z = _ellipsoid_z(x, y, ax, CONJUNCTIVA_HEIGHT * r, CONJUNCTIVA_DEPTH * r)
-    cx = medial_canthus + CARUNCLE_INSET
+    z = _ellipsoid_z(x, y, ax, CONJUNCTIVA_HEIGHT * r, CONJUNCTIVA_DEPTH * r) \
+        - CONJUNCTIVA_SINK * np.exp(-(x / (CONJUNCTIVA_SINK_X * r)) ** 4)
+    return z + _caruncle_bump(x, y, m)
+
+
+def _caruncle_bump(x, y, m):
+    """Height (mm) of the caruncle's bump on the conjunctiva at the inner corner."""
+    cx = (CHORD_CENTRE_X - 0.5) * m.fissure_width + CARUNCLE_INSET
     hx, hy = CARUNCLE_HALF_WIDTHS
-    caruncle = CARUNCLE_HEIGHT * np.exp(-(((x - cx) / hx) ** 2 + ((y - CARUNCLE_Y) / hy) ** 2))
-    return z + caruncle
+    return CARUNCLE_HEIGHT * np.exp(-(((x - cx) / hx) ** 2 + ((y - CARUNCLE_Y) / hy) ** 2))
 
 
 def _globe_z(x, y, m):
@@ -315,11 +348,19 @@ def support_z(x, y, m):
     # smooth max: a hard max would put a kink in the lid margins where they pass from
     # the eyeball onto the conjunctiva
     a, b = _globe_z(x, y, m), _conjunctiva_z(x, y, m)
+    return smooth_max(a, b, SUPPORT_BLEND)
+
+
+def smooth_max(a, b, width):
+    """Polynomial smooth maximum of depth fields a, b (either may be -inf): exactly max(a, b)
+    where they differ by more than ``width``, C1-continuous, at most width / 4 above it."""
+    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
     hi = np.maximum(a, b)
-    k = SUPPORT_BLEND
-    with np.errstate(invalid="ignore"):
-        soft = hi + np.log(np.exp(k * (a - hi)) + np.exp(k * (b - hi))) / k
-    return np.where(np.isfinite(hi), soft, hi)
+    finite = np.isfinite(a) & np.isfinite(b)
+    d = np.where(finite, a - b, 0.0)
+    h = np.clip(0.5 + 0.5 * d / width, 0.0, 1.0)
+    soft = np.where(finite, b + d * h, 0.0) + width * h * (1 - h)
+    return np.where(finite, soft, hi)
 
 
 def _support_normal(x, y, m, h=1e-3):
@@ -488,7 +529,25 @@ def _tear_meniscus(margin_grid, radius, name):
     return Mesh(name, verts, faces, None, "tear")
 
 
+def sclera_uv(points, m):
+    """Sclera texture coordinates of points (n, 3) mm, from their direction seen from the
+    eyeball centre: u = (phi - SCLERA_PHI0) / 2 pi around the gaze axis (0 straight up, 0.25
+    medial, 0.5 down, 0.75 lateral for a left eye), v from the limbus (0) to the back of the
+    sclera (1), as the sclera mesh maps them."""
+    p = np.asarray(points, dtype=np.float64)
+    theta_l = np.arcsin(m.cornea_half_height / m.eyeball_radius)
+    theta = np.arccos(np.clip(p[:, 2] / np.maximum(np.linalg.norm(p, axis=1), 1e-12), -1, 1))
+    u = np.mod(np.arctan2(p[:, 1], p[:, 0]) - SCLERA_PHI0, 2 * np.pi) / (2 * np.pi)
+    v = (theta - theta_l) / (np.pi * SCLERA_EXTENT - theta_l)
+    return np.stack([u, v], axis=1)
+
+
 def _conjunctiva_mesh(m, n_u, n_v):
+    """The wet surface in the fissure beyond the eyeball: the lid margins' support (the
+    eyeball blended smoothly into the conjunctiva at the corners, ``support_z``) wherever it
+    is not the eyeball itself, textured as the sclera (same uv mapping, ``sclera_uv``) so
+    the white of the eye runs on without a seam from the limbus to the canthi. Its
+    ``caruncle`` attribute (0 .. 1) fades in the pink caruncle at the inner corner."""
     t = np.linspace(0, 1, n_u)
     upper, lower = fissure_outline(m, t)
     f = np.linspace(0, 1, n_v)
@@ -499,27 +558,36 @@ def _conjunctiva_mesh(m, n_u, n_v):
     xy = lo[:, None] + f[None, :, None] * (up - lo)[:, None]
     xy[0, :, 0] -= 0.6
     xy[-1, :, 0] += 0.6
-    z = _conjunctiva_z(xy[..., 0], xy[..., 1], m)
+    x, y = xy[..., 0], xy[..., 1]
+    z = support_z(x, y, m)
     z = np.where(np.isfinite(z), z, 0.0)
     verts = np.concatenate([xy, z[..., None]], axis=2).reshape(-1, 3)
     faces = grid_faces(n_u, n_v)
     faces = _outward_orientation(verts, faces, np.tile([0.0, 0.0, 1.0], (len(verts), 1)))
-    # drop the part inside the eyeball, 0.05 mm in (it would show through the cornea)
-    inside = np.linalg.norm(verts, axis=1) < m.eyeball_radius - 0.05
-    faces = faces[~inside[faces].all(axis=1)]
-    uv = np.stack(np.meshgrid(t, f, indexing="ij"), axis=-1).reshape(-1, 2)
-    return Mesh("conjunctiva", verts, faces, uv, "conjunctiva")
+    # where the support is the eyeball itself, the sclera mesh shows: drop those faces
+    # (they would only cover it, and the cornea)
+    on_globe = (_globe_z(x, y, m) - _conjunctiva_z(x, y, m) >= SUPPORT_BLEND).ravel()
+    faces = faces[~on_globe[faces].all(axis=1)]
+    uv = sclera_uv(verts, m)
+    # faces across the texture's u seam (straight up, under the upper lid) would smear
+    # the whole texture across them
+    faces = faces[np.ptp(uv[faces, 0], axis=1) < 0.5]
+    bump = (_caruncle_bump(x, y, m) / CARUNCLE_HEIGHT).ravel()
+    caruncle = np.clip((bump - CARUNCLE_EDGE[0]) / (CARUNCLE_EDGE[1] - CARUNCLE_EDGE[0]), 0, 1)
+    caruncle = caruncle * caruncle * (3 - 2 * caruncle)  # smoothstep
+    return Mesh("conjunctiva", verts, faces, uv, "conjunctiva", {"caruncle": caruncle})
 
 
-def _sphere_band(radius, center_z, theta0, theta1, n_theta, n_phi):
-    """Sphere patch theta in [theta0, theta1] from +z, closed in phi. Returns vertices,
-    faces (outward), uv (phi / 2pi, (theta - theta0) / (theta1 - theta0))."""
+def _sphere_band(radius, center_z, theta0, theta1, n_theta, n_phi, *, phi0=0.0):
+    """Sphere patch theta in [theta0, theta1] from +z, closed in phi (starting at phi0).
+    Returns vertices, faces (outward), uv ((phi - phi0) / 2pi, (theta - theta0) / (theta1 -
+    theta0))."""
     th = np.linspace(theta0, theta1, n_theta)
-    ph = np.linspace(0, 2 * np.pi, n_phi + 1)
+    ph = phi0 + np.linspace(0, 2 * np.pi, n_phi + 1)
     T, P = np.meshgrid(th, ph, indexing="ij")
     verts = np.stack([radius * np.sin(T) * np.cos(P), radius * np.sin(T) * np.sin(P),
                       center_z + radius * np.cos(T)], axis=-1).reshape(-1, 3)
-    uv = np.stack([P / (2 * np.pi), (T - theta0) / max(theta1 - theta0, 1e-9)], axis=-1).reshape(-1, 2)
+    uv = np.stack([(P - phi0) / (2 * np.pi), (T - theta0) / max(theta1 - theta0, 1e-9)], axis=-1).reshape(-1, 2)
     faces = grid_faces(n_theta, n_phi + 1)
     radial = verts - np.array([0, 0, center_z])
     faces = _outward_orientation(verts, faces, radial)
@@ -539,14 +607,33 @@ def _disk(r0, r1, z, n_r, n_phi, *, facing=1.0, cone=0.0):
     return verts, faces, uv
 
 
+def _sclera_mesh(m, n_theta, n_phi):
+    """The sclera: the eyeball's sphere from the visible limbus, an ellipse rho wide and
+    rho * VISIBLE_CORNEA_ASPECT tall (inside the circle where the cornea meets the eyeball, at
+    the top and bottom, the sclera runs on under the clear cornea and hides the iris's rim),
+    back to SCLERA_EXTENT; uv as ``sclera_uv``."""
+    r = m.eyeball_radius
+    a = m.iris_radius + LIMBUS_MARGIN
+    b = a * VISIBLE_CORNEA_ASPECT
+    ph = SCLERA_PHI0 + np.linspace(0, 2 * np.pi, n_phi + 1)
+    rho = a * b / np.sqrt((b * np.cos(ph)) ** 2 + (a * np.sin(ph)) ** 2)
+    theta0 = np.arcsin(rho / r)
+    s = np.linspace(0, 1, n_theta)
+    T = theta0[None, :] + s[:, None] ** 1.5 * (np.pi * SCLERA_EXTENT - theta0[None, :])  # denser near the limbus
+    P = np.broadcast_to(ph[None, :], T.shape)
+    verts = np.stack([r * np.sin(T) * np.cos(P), r * np.sin(T) * np.sin(P), r * np.cos(T)], axis=-1).reshape(-1, 3)
+    faces = _outward_orientation(verts, grid_faces(n_theta, n_phi + 1), verts)
+    uv = sclera_uv(verts, m)
+    uv[:, 0] = ((P - SCLERA_PHI0) / (2 * np.pi)).ravel()  # exactly 0 and 1 at the seam's two copies
+    return Mesh("sclera", verts, faces, uv, "sclera")
+
+
 def globe_meshes(m, detail):
     r = m.eyeball_radius
     rho = m.iris_radius + LIMBUS_MARGIN  # limbus
     z_limbus = np.sqrt(r ** 2 - rho ** 2)
-    theta_l = np.arcsin(rho / r)
     n_phi = 48 * detail
-    sv, sf, suv = _sphere_band(r, 0.0, theta_l, np.pi * SCLERA_EXTENT, 24 * detail, n_phi)
-    meshes = {"sclera": Mesh("sclera", sv, sf, suv, "sclera")}
+    meshes = {"sclera": _sclera_mesh(m, 24 * detail, n_phi)}
     # cornea: spherical cap meeting the sclera at the limbus, closed behind the iris
     rc = m.cornea_radius
     zc = z_limbus - np.sqrt(rc ** 2 - rho ** 2)
@@ -578,6 +665,20 @@ def globe_meshes(m, detail):
     return meshes
 
 
+def _pupil_and_limbus(m, n=LIMBUS_POINTS):
+    """The pupil's centre (3,) and the visible limbus (n, 3), mm: the ellipse where the sclera
+    meets the clear cornea, point k at phi = 2 pi k / n from +x (so k = 0, n/4, n/2, 3n/4 are
+    its lateral, top, medial and bottom points on a left eye)."""
+    r = m.eyeball_radius
+    z_limbus = np.sqrt(r ** 2 - (m.iris_radius + LIMBUS_MARGIN) ** 2)
+    pupil = np.array([0.0, 0.0, z_limbus - IRIS_SETBACK + IRIS_CONE * (m.iris_radius + 0.2 - m.pupil_radius)])
+    a = m.iris_radius + LIMBUS_MARGIN
+    b = m.cornea_half_height
+    ph = 2 * np.pi * np.arange(n) / n
+    x, y = a * np.cos(ph), b * np.sin(ph)
+    return pupil, np.stack([x, y, np.sqrt(r ** 2 - x ** 2 - y ** 2)], axis=1)
+
+
 def build_eye_region(morphology=None, *, detail=2):
     """Build the procedural eye region of a morphology (default: the average eye).
 
@@ -594,7 +695,7 @@ def build_eye_region(morphology=None, *, detail=2):
     # detail 1), 6 across the margin, 28 skin rings per detail out to the region's edge
     n_u, n_v, n_rings = 64 * detail, 6, 28 * detail
     meshes = globe_meshes(m, detail)
-    meshes["conjunctiva"] = _conjunctiva_mesh(m, 40 * detail, 10)
+    meshes["conjunctiva"] = _conjunctiva_mesh(m, 60 * detail, 24)
     implantation, skin_parts, landmarks, skin_ids = {}, [], {}, {}
     offset = 0
     for lid in LIDS:
@@ -609,18 +710,25 @@ def build_eye_region(morphology=None, *, detail=2):
         skin_ids[lid] = offset + (np.arange(n_u)[:, None] * width + np.arange(n_v)[None, :]).ravel()
         offset += skin.shape[0] * width
         landmarks[f"{lid}_margin"] = grid[:, -1].copy()
+        landmarks[f"{lid}_margin_posterior"] = grid[:, 0].copy()
         meshes[f"tear_{lid}"] = _tear_meniscus(grid, TEAR_RADIUS[lid], f"tear_{lid}")
     # skin: both lids; orient faces outward (towards +z on average)
-    verts, faces, off = [], [], 0
+    verts, faces, off, margin = [], [], 0, []
     for g in skin_parts:
         nu, nk, _ = g.shape
+        # the margin weight: 1 on the margin strip, fading out over MARGIN_FADE mm of skin
+        # in front of its anterior edge
+        d = np.linalg.norm(g - g[:, n_v - 1:n_v], axis=2)
+        d[:, :n_v] = 0.0
+        margin.append(np.exp(-(d / MARGIN_FADE) ** 2).ravel())
         verts.append(g.reshape(-1, 3))
         f = grid_faces(nu, nk)
         faces.append(_outward_orientation(g.reshape(-1, 3), f, np.tile([0.0, 0.0, 1.0], (nu * nk, 1))) + off)
         off += nu * nk
     sv = np.concatenate(verts)
     skin_uv = sv[:, :2] / SKIN_UV_SPAN + 0.5  # planar texture coordinates
-    meshes["skin"] = Mesh("skin", sv, np.concatenate(faces), skin_uv, "skin")
+    meshes["skin"] = Mesh("skin", sv, np.concatenate(faces), skin_uv, "skin", {"margin": np.concatenate(margin)})
+    landmarks["pupil_centre"], landmarks["limbus"] = _pupil_and_limbus(m)
     landmarks["inner_corner"] = landmarks["upper_margin"][0].copy()
     landmarks["outer_corner"] = landmarks["upper_margin"][-1].copy()
     center = np.zeros(3)

@@ -187,6 +187,7 @@ SCLERA_RETINT = 0.15  # green/blue scale per unit of Look.sclera_redness away fr
 # dielectric, so that light sources reflected in it (catchlights) come from light sampling,
 # not from rare specular bounces, and render without speckle (blurs the iris well under a px)
 CORNEA_IOR, CORNEA_ALPHA = 1.376, 0.02
+TEAR_IOR, TEAR_ALPHA = 1.336, 0.03
 PUPIL_ALBEDO = 0.004  # nearly black: the retina returns almost nothing at these angles
 
 
@@ -204,20 +205,27 @@ def material_dicts(mi, look):
     sclera = _sclera_bank(v).copy()
     if look.sclera_redness != SCLERA_BANK_REDNESS:  # re-tint the veins: pull red towards white or deeper red
         sclera[..., 1:] *= (1.0 - SCLERA_RETINT * (look.sclera_redness - SCLERA_BANK_REDNESS))
+    sclera = {"type": "principled", "base_color": bitmap_texture(mi, np.clip(sclera, 0, 1)), "roughness": 0.25,
+              "specular": 0.5, "clearcoat": 1.0, "clearcoat_gloss": 0.95}
+    caruncle = {"type": "principled", "base_color": bitmap_texture(mi, _conjunctiva_bank(v)), "roughness": 0.3,
+                "clearcoat": 1.0, "clearcoat_gloss": 0.9}
     return {
         "skin": skin,
-        "sclera": {"type": "principled", "base_color": bitmap_texture(mi, np.clip(sclera, 0, 1)), "roughness": 0.25,
-                   "specular": 0.5, "clearcoat": 1.0, "clearcoat_gloss": 0.95},
-        "conjunctiva": {"type": "principled", "base_color": bitmap_texture(mi, _conjunctiva_bank(v)), "roughness": 0.3,
-                        "clearcoat": 1.0, "clearcoat_gloss": 0.9},
+        "sclera": sclera,
+        # the conjunctiva is the sclera's white (same texture and mapping) fading into the
+        # pink caruncle by the mesh's per-vertex caruncle weight
+        "conjunctiva": {"type": "blendbsdf", "weight": {"type": "mesh_attribute", "name": "vertex_caruncle"},
+                        "bsdf_0": sclera, "bsdf_1": caruncle},
         "iris": {"type": "principled", "base_color": bitmap_texture(mi, _iris_bank(look.iris_colour, v)),
                  "roughness": 0.6, "specular": 0.3},
         "pupil": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [PUPIL_ALBEDO] * 3}},
         "cornea": {"type": "roughdielectric", "distribution": "ggx", "alpha": CORNEA_ALPHA, "int_ior": CORNEA_IOR,
                    "ext_ior": 1.0},
-        # tear meniscus: a wet, glossy film over pink tissue
-        "tear": {"type": "principled", "base_color": {"type": "rgb", "value": [0.55, 0.30, 0.27]},
-                 "roughness": 0.04, "specular": 0.6, "clearcoat": 1.0, "clearcoat_gloss": 1.0},
+        # tear meniscus: clear tear fluid (refractive index 1.336, as water) along the
+        # posterior lid margins, a thin rough dielectric like the cornea so the lights'
+        # reflections in it (the bright wet line) come from light sampling
+        "tear": {"type": "roughdielectric", "distribution": "ggx", "alpha": TEAR_ALPHA, "int_ior": TEAR_IOR,
+                 "ext_ior": 1.0},
     }
 
 
@@ -247,6 +255,25 @@ def vertex_normals(vertices, faces):
     return normals.astype(np.float32)
 
 
+# Lid margin: the skin's tone pulled a third of the way towards the pink of the moist mucosa at the
+# posterior edge (MARGIN_MUCOSA, linear RGB), a little glossier than the skin (set by hand
+# against photographs of lid margins: redder and shinier than the lid skin, no measured source)
+MARGIN_MUCOSA, MARGIN_MIX = (0.50, 0.19, 0.17), 0.35
+MARGIN_ROUGHNESS, MARGIN_CLEARCOAT = 0.35, 0.5
+
+
+def lid_margin_blend(skin, look):
+    """The skin BSDF dict blended into the lid margins' redder, moister look by the skin
+    mesh's per-vertex ``margin`` weight (1 on the margin strip, 0 a few tenths of a mm
+    in front of it)."""
+    tone = np.asarray(look.skin_tone, dtype=np.float64)
+    colour = (1 - MARGIN_MIX) * tone * np.array([1.05, 0.85, 0.85]) + MARGIN_MIX * np.asarray(MARGIN_MUCOSA)
+    margin = {"type": "principled", "base_color": {"type": "rgb", "value": np.clip(colour, 0, 1).tolist()},
+              "roughness": MARGIN_ROUGHNESS, "specular": 0.5, "clearcoat": MARGIN_CLEARCOAT, "clearcoat_gloss": 0.8}
+    return {"type": "blendbsdf", "weight": {"type": "mesh_attribute", "name": "vertex_margin"},
+            "bsdf_0": skin, "bsdf_1": margin}
+
+
 def mesh_shape(mi, mesh, bsdf):
     """A mitsuba Mesh from a lashgen Mesh (angle-weighted vertex normals; uv if present)."""
     props = mi.Properties()
@@ -260,6 +287,8 @@ def mesh_shape(mi, mesh, bsdf):
     if has_uv:
         params["vertex_texcoords"] = np.ravel(mesh.uv.astype(np.float32))
     params["vertex_normals"] = np.ravel(vertex_normals(mesh.vertices, mesh.faces))
+    for name, values in getattr(mesh, "attributes", {}).items():
+        m.add_attribute(f"vertex_{name}", 1, np.ravel(np.asarray(values, dtype=np.float32)))
     params.update()
     return m
 
@@ -273,6 +302,8 @@ def load_eye_shapes(mi, eye, look):
         bsdf = mats.get(mesh.material)
         if bsdf is None:
             raise LashgenError(f"eye mesh {name!r}: unknown material {mesh.material!r}")
+        if mesh.material == "skin" and "margin" in getattr(mesh, "attributes", {}):
+            bsdf = lid_margin_blend(bsdf, look)
         shapes[f"eye_{name}"] = mesh_shape(mi, mesh, bsdf)
     return shapes
 

@@ -81,8 +81,9 @@ def test_iris_has_its_colour_a_dark_pupil_ring_and_a_limbal_ring(colour):
 
 def test_sclera_is_bright_near_the_limbus_and_yellows_towards_the_back():
     s = T.sclera_texture(np.random.default_rng(8), size=(128, 256), vein_density=0.0)
-    front, back = s[:10].reshape(-1, 3).mean(axis=0), s[-10:].reshape(-1, 3).mean(axis=0)
-    assert luminance(front) > 0.55 and (front > 0.5).all()
+    front, back = s[8:16].reshape(-1, 3).mean(axis=0), s[-10:].reshape(-1, 3).mean(axis=0)
+    assert luminance(front) > 0.5 and (front > 0.48).all()
+    assert luminance(s[0].mean(axis=0)) < 0.95 * luminance(front)  # the greyer limbal zone
     assert back[2] / back[0] < front[2] / front[0]  # less blue at the back: yellowing
     # veins (drawn after the base from the same rng) darken green and blue far more than red
     veined = T.sclera_texture(np.random.default_rng(8), size=(128, 256), vein_density=2.0)
@@ -93,7 +94,18 @@ def test_sclera_is_bright_near_the_limbus_and_yellows_towards_the_back():
     assert drop[1] > 3 * drop[0] and drop[2] > 3 * drop[0]
 
 
-def test_conjunctiva_is_pink_at_the_inner_corner():
+def test_conjunctiva_is_a_mottled_pink():
     c = T.conjunctiva_texture(np.random.default_rng(9))
-    inner, outer = c[:, :4].reshape(-1, 3).mean(axis=0), c[:, -20:].reshape(-1, 3).mean(axis=0)
-    assert inner[0] / inner[1] > 2.0 and outer[0] / outer[1] < 1.4
+    mean = c.reshape(-1, 3).mean(axis=0)
+    assert mean[0] / mean[1] > 2.0  # pink: red well above green
+    assert 0.02 < luminance(c).std() / luminance(c).mean() < 0.3  # mottled, not flat
+
+
+def test_sclera_is_redder_and_more_veined_at_the_corners():
+    s = T.sclera_texture(np.random.default_rng(3), size=(128, 512))
+    band = s[30:50]  # v ~ 0.25-0.4: the white seen between the limbus and the canthi
+    u = np.linspace(0, 1, 512)
+    corner = np.minimum(np.abs(u - T.SCLERA_CORNERS_U[0]), np.abs(u - T.SCLERA_CORNERS_U[1])) < 0.05
+    above = np.abs(u) < 0.05  # straight up (under the upper lid)
+    red = lambda x: (x[..., 0] / x[..., 1]).mean()
+    assert red(band[:, corner]) > 1.08 * red(band[:, above])
