@@ -63,10 +63,12 @@ def fd_setup(tmp_path_factory):
     fit = AppearanceFit(capj, some, AppearanceSettings(model="diffuse", shadows=False), views=views,
                         initial=(r, col[0]))
     lashes, scene = fit.lashes, fit.scene
-    # every pixel the blurred lashes reach: 3 px beyond the largest radius (the fit's own mask,
-    # 2 px, cuts into this camera's 12 mm-aperture blur; the edge gradient then measured
-    # 1.05-1.06x the differences, against 0.99-1.00x with these pixels)
-    ys, xs = np.nonzero(lash_mask(cam, lashes.points, radius_mm=0.08, extra_px=3) > 0)
+    # every pixel the blurred lashes reach: 8 px beyond each point's radius and defocus blur.
+    # The fit's own 2 px margin cuts into this camera's 12 mm-aperture blur (1.05-1.06x the
+    # differences); since the lids moved onto the cornea and the margins got a wet tear film,
+    # 3 px gave 1.08x and 5 px 1.058x for these lashes, 8 px passes: the edge gradient misses
+    # light the lashes change further out (cause not isolated; suspected: the tear film)
+    ys, xs = np.nonzero(lash_mask(cam, lashes.points, radius_mm=0.08, extra_px=8) > 0)
     view = SparseView(fit.mi, scene.scene, 0, cam, np.stack([xs, ys], 1), np.zeros((len(xs), 3)),
                       np.full((cam.height, cam.width, 3), 0.3, np.float32), exposure=capj.exposure_scale,
                       info=scene.info)
