@@ -8,29 +8,40 @@ import cv2
 import numpy as np
 
 
-def value_noise(rng, shape, cells, *, periodic_x=False):
-    """Smooth noise in [-1, 1]: a random grid of ``cells`` (cy, cx) upsampled bicubically
-    to ``shape`` (h, w). periodic_x makes the left and right edges match (polar maps)."""
+def value_noise(rng, shape, cells, *, periodic_x=False, periodic_y=False):
+    """Smooth noise in [-1, 1]: a random grid of ``cells`` (cy, cx) interpolated bicubically
+    to ``shape`` (h, w). periodic_x (periodic_y) makes the field wrap around in x (y): the
+    left and right (top and bottom) edges continue each other without a seam (polar maps,
+    tiling detail maps).
+
+    The grid holds (cy + 3, cx + 3) values drawn from rng; a periodic axis uses its first
+    cy (cx) of them and wraps, an open one samples inside its one-cell border, so that every
+    bicubic tap lands on a drawn value (cv2.remap with BORDER_WRAP)."""
     cy, cx = max(int(cells[0]), 1), max(int(cells[1]), 1)
     grid = rng.uniform(-1.0, 1.0, (cy + 3, cx + 3)).astype(np.float32)
+    if periodic_y:
+        grid = grid[:cy]
     if periodic_x:
-        grid[:, -3:] = grid[:, :3]
+        grid = grid[:, :cx]
     h, w = shape
-    # resize the padded grid, then crop away the one-cell border on each side
-    scale_y, scale_x = h / cy, w / cx
-    big = cv2.resize(grid, (int(round((cx + 3) * scale_x)), int(round((cy + 3) * scale_y))),
-                     interpolation=cv2.INTER_CUBIC)
-    oy, ox = int(round(scale_y)), int(round(scale_x))
-    return big[oy:oy + h, ox:ox + w]
+    # cell coordinate of each output pixel: [0, c) on a periodic axis (pixel n would be
+    # pixel 0 again), [1, c + 1) on an open one (taps at floor - 1 .. floor + 2 stay inside)
+    x = np.arange(w, dtype=np.float64) * cx / w + (0.0 if periodic_x else 1.0)
+    y = np.arange(h, dtype=np.float64) * cy / h + (0.0 if periodic_y else 1.0)
+    map_x = np.broadcast_to(x[None, :], (h, w)).astype(np.float32)
+    map_y = np.broadcast_to(y[:, None], (h, w)).astype(np.float32)
+    border = cv2.BORDER_WRAP if (periodic_x or periodic_y) else cv2.BORDER_REFLECT
+    return cv2.remap(grid, map_x, map_y, interpolation=cv2.INTER_CUBIC, borderMode=border)
 
 
-def fbm(rng, shape, base_cells, *, octaves=5, gain=0.5, periodic_x=False, aspect=(1.0, 1.0)):
-    """Fractal sum of value noise, normalised to about unit standard deviation."""
+def fbm(rng, shape, base_cells, *, octaves=5, gain=0.5, periodic_x=False, periodic_y=False, aspect=(1.0, 1.0)):
+    """Fractal sum of value noise, normalised to about unit standard deviation (periodic_x /
+    periodic_y as value_noise)."""
     out = np.zeros(shape, np.float32)
     amp, total = 1.0, 0.0
     for o in range(octaves):
         cells = (base_cells * aspect[0] * 2 ** o, base_cells * aspect[1] * 2 ** o)
-        out += amp * value_noise(rng, shape, cells, periodic_x=periodic_x)
+        out += amp * value_noise(rng, shape, cells, periodic_x=periodic_x, periodic_y=periodic_y)
         total += amp * amp
         amp *= gain
     return out / np.sqrt(total) / 0.5
@@ -123,7 +134,7 @@ def sclera_texture(rng, *, size=(512, 1024), vein_density=1.0, redness=0.3):
     alb *= (1 - 0.10 * (corner * np.clip(v * 4, 0, 1))[..., None] * np.array([0.3, 1.0, 1.0], np.float32))
     # veins: gently wandering vessels from the visible periphery towards the limbus,
     # denser near the corners (phi ~ 0 lateral, ~0.5 medial in u), branching once or twice
-    veins = np.zeros((h, w), np.float32)
+    veins = np.zeros((h, 3 * w), np.float32)
     n = int(40 * vein_density)
     corner = np.concatenate([rng.normal(0.0, 0.07, n // 2) % 1.0, rng.normal(0.5, 0.07, n - n // 2) % 1.0])
     starts = [(corner[k] * w, h * rng.uniform(0.18, 0.42), rng.uniform(0.15, 0.5), 1.0) for k in range(n)]
@@ -137,17 +148,18 @@ def sclera_texture(rng, *, size=(512, 1024), vein_density=1.0, redness=0.3):
             y += 2.0 * np.sin(ang)
             if y < 2:
                 break
-            pts.append((x % w, y))
+            pts.append((x, y))
             if width > 0.6 and rng.random() < 0.01:
                 starts.append((x % w, y, strength * 0.7, width * 0.6))
         if len(pts) > 1:
-            p = np.array(pts, np.float32)
-            splits = np.nonzero(np.abs(np.diff(p[:, 0])) > w / 2)[0] + 1  # wrapped around in u
-            for part in np.split(p, splits):
-                if len(part) > 1:
-                    cv2.polylines(veins, [np.round(part * 4).astype(np.int32)], False, float(strength),
-                                  thickness=1 if width < 0.8 else 2, lineType=cv2.LINE_AA, shift=2)
-    veins = np.clip(cv2.GaussianBlur(veins, (0, 0), 0.7) * (0.5 + redness), 0, 0.8)
+            # drawn unwrapped on a canvas three turns wide, folded back onto one turn after the
+            # blur, so a vessel crossing u = 0 continues across it without a seam
+            p = np.array(pts, np.float32) + np.array([w - w * np.floor(pts[0][0] / w), 0], np.float32)
+            cv2.polylines(veins, [np.round(p * 4).astype(np.int32)], False, float(strength),
+                          thickness=1 if width < 0.8 else 2, lineType=cv2.LINE_AA, shift=2)
+    veins = cv2.GaussianBlur(veins, (0, 0), 0.7)
+    veins = np.maximum(np.maximum(veins[:, :w], veins[:, w:2 * w]), veins[:, 2 * w:])
+    veins = np.clip(veins * (0.5 + redness), 0, 0.8)
     vein_col = np.array([0.55, 0.08, 0.07], np.float32)
     alb = alb * (1 - veins[..., None]) + vein_col * veins[..., None]
     return np.clip(alb, 0, 1).astype(np.float32)

@@ -33,13 +33,30 @@ def noise_seam(x):
     return np.abs(x[:, 0] - x[:, -1]).mean() / np.abs(np.diff(x, axis=1)).mean()
 
 
-@pytest.mark.xfail(strict=True, reason="known defect: periodic_x leaves a seam at u = 0 (the bicubic resize "
-                                       "replicates the grid's left border instead of wrapping it; measured "
-                                       "seam step 1.9x a typical step in the iris, 2.6x in the sclera)")
+def local_seam(x, k=8):
+    """|step| across the u = 0 / u = 1 seam over the mean |step| between the k columns on
+    either side of it (veins crowd the sclera's corners at u ~ 0: a global mean would call
+    their texture a seam)."""
+    y = np.concatenate([x[:, -k:], x[:, :k]], axis=1)
+    d = np.abs(np.diff(y, axis=1)).reshape(y.shape[0], 2 * k - 1, -1).mean(axis=(0, 2))
+    return d[k - 1] / np.delete(d, k - 1).mean()
+
+
 def test_periodic_noise_has_no_seam_at_u_0():
-    assert noise_seam(T.value_noise(np.random.default_rng(3), (64, 128), (4, 8), periodic_x=True)) < 1.2
-    assert noise_seam(T.iris_texture(np.random.default_rng(2), "blue")) < 1.2
-    assert noise_seam(T.sclera_texture(np.random.default_rng(3))) < 1.2
+    # the bicubic taps wrap around (cv2.remap with BORDER_WRAP); before, the resize replicated
+    # the grid's left border: the seam step was 1.4x a typical step in the noise, and across
+    # seeds 3-9 2.7x the neighbouring steps in the sclera, 1.9x in the iris
+    assert np.mean([noise_seam(T.value_noise(np.random.default_rng(s), (64, 128), (4, 8), periodic_x=True))
+                    for s in range(3, 10)]) < 1.1
+    v = T.value_noise(np.random.default_rng(3), (64, 128), (4, 8), periodic_x=True, periodic_y=True)
+    assert noise_seam(v) < 1.2 and noise_seam(v.T) < 1.2
+    assert np.mean([local_seam(T.iris_texture(np.random.default_rng(s), "blue")) for s in range(3, 10)]) < 1.3
+    assert np.mean([local_seam(T.sclera_texture(np.random.default_rng(s))) for s in range(3, 10)]) < 1.3
+
+
+def test_open_noise_is_not_periodic():
+    v = T.value_noise(np.random.default_rng(3), (64, 128), (4, 8))
+    assert noise_seam(v) > 3.0  # the two edges are four cells apart, unrelated
 
 
 def test_skin_tones_run_from_light_to_dark_through_the_table():
