@@ -59,6 +59,9 @@ STREAMS: dict[str, Stream] = {
     "render.iris_texture": Stream(202, ("variant",), "procedural iris texture"),
     "render.conjunctiva_texture": Stream(203, ("variant",), "procedural conjunctiva texture"),
     "render.label_chunk": Stream(204, ("pass", "chunk"), "label pass rays: coarse (0) / fine (1)"),
+    "render.skin_detail": Stream(205, ("variant",), "tiling fine skin relief (microrelief, pores)"),
+    "render.skin_regions": Stream(206, ("variant",), "irregularity of the regional wrinkles"),
+    "render.environment": Stream(207, (), "a procedural environment map (its seed is the light's)"),
     # model/ (ids 0 and 1 kept from before: the per-lid variates were default_rng([seed, lid, chunk])
     # with lid 0 upper, 1 lower, so a seed still gives every lash the same variates)
     "model.upper_variates": Stream(0, ("chunk",), "uniform variates of the upper lashes, 128 per chunk"),
@@ -67,6 +70,10 @@ STREAMS: dict[str, Stream] = {
     "synth.sample": Stream(400, ("index",), "everything drawn about a sample: person, eye, look, camera, "
                                             "lights, exposure, lash and render seeds"),
     "synth.sensor_noise": Stream(401, ("index",), "a sample's sensor noise"),
+    "synth.skin": Stream(402, ("index",), "a sample's skin detail, brow and vellus hair draw"),
+    "synth.light": Stream(403, ("index",), "a sample's lighting kind (rig, environment, window, ring) and its "
+                                           "layout"),
+    "synth.hair": Stream(404, ("index",), "a sample's brow and vellus hair geometry"),
     # reconstruct/
     "reconstruct.seeds_2d": Stream(800, ("view",), "second-pass seeds of the 2D lash growing"),
     # synth/ 400-499, model/ 500-599, estimate/ 600-699, eye/ 700-799, reconstruct/ 800-899

@@ -66,6 +66,11 @@ class Look:
     sclera_redness: float = 0.3
     texture_variant: int = 0
     skin_roughness: float = 1.0  # scale on the roughness map
+    skin_specular: float = 0.35  # principled specular (0.08 x this = F0; skin ~0.35, see render.skin)
+    skin_detail: float = 1.0  # scale on the fine relief (microrelief, pores); 0 turns it off
+    skin_wrinkles: float = 0.3  # crow's feet and lid lines, 0 none .. 1 deep
+    skin_margin_redness: float = 1.0  # scale on the lid margins' redness
+    skin_darkening: float = 1.0  # scale on the upper-lid fold's and under-eye darkening
     lash_model: str = "hair"
     lash_longitudinal_roughness: float = 0.25
     lash_azimuthal_roughness: float = 0.3
@@ -178,8 +183,8 @@ def bitmap_texture(mi, array, *, raw=False, nearest=False, wrap="repeat"):
 # Eye-region materials. The procedural textures carry the spatial detail; these scalars set
 # the look and were set by hand for plausible renders (no measured source) unless a source is
 # named. They do not enter the appearance fit, which sees the eye only through the photos.
-SKIN_SPECULAR, SKIN_SHEEN = 0.35, 0.2  # principled: skin's oily sheen, weak
-SKIN_BUMP_SCALE = 0.015  # bump-map height scale (the height map is in [0, 1])
+SKIN_SHEEN = 0.2  # principled: skin's oily sheen, weak (its specular is Look.skin_specular)
+SKIN_BUMP_SCALE = 0.015  # mm of relief per unit of the bank's height map
 SKIN_MIN_ROUGHNESS = 0.05  # floor on the roughness map after Look.skin_roughness scales it
 SCLERA_BANK_REDNESS = 0.3  # the redness the sclera bank is drawn with (Look's default)
 SCLERA_RETINT = 0.15  # green/blue scale per unit of Look.sclera_redness away from the bank's
@@ -190,17 +195,14 @@ CORNEA_IOR, CORNEA_ALPHA = 1.376, 0.02
 PUPIL_ALBEDO = 0.004  # nearly black: the retina returns almost nothing at these angles
 
 
-def material_dicts(mi, look):
-    """Mitsuba BSDF dicts for each eye-region material name."""
+def material_dicts(mi, look, *, eye=None):
+    """Mitsuba BSDF dicts for each eye-region material name; ``eye`` (a procedural region)
+    places the skin's regional tints and wrinkles (render.skin)."""
+    from lashgen.render.skin import skin_bsdf
+
     v = int(look.texture_variant) % TEXTURE_BANK
-    mod, rough, height = _skin_bank(v)
-    tone = np.asarray(look.skin_tone, dtype=np.float32)
-    skin = {"type": "principled", "base_color": bitmap_texture(mi, np.clip(mod * tone, 0, 1)),
-            "roughness": bitmap_texture(mi, np.clip(rough * look.skin_roughness, SKIN_MIN_ROUGHNESS, 1.0),
-                                        raw=True),
-            "specular": SKIN_SPECULAR, "sheen": SKIN_SHEEN}
-    skin = {"type": "bumpmap", "arbitrary": bitmap_texture(mi, height, raw=True), "scale": SKIN_BUMP_SCALE,
-            "bsdf": skin}
+    skin = skin_bsdf(mi, look, _skin_bank(v), eye=eye, bump_scale=SKIN_BUMP_SCALE, min_roughness=SKIN_MIN_ROUGHNESS,
+                     sheen=SKIN_SHEEN)
     sclera = _sclera_bank(v).copy()
     if look.sclera_redness != SCLERA_BANK_REDNESS:  # re-tint the veins: pull red towards white or deeper red
         sclera[..., 1:] *= (1.0 - SCLERA_RETINT * (look.sclera_redness - SCLERA_BANK_REDNESS))
@@ -337,6 +339,14 @@ def light_dicts(mi, rig_lights, target, *, scale=1.0):
                                     "emitter": {"type": "area", "radiance": {
                                         "type": "rgb", "value": (np.asarray(rgb) * float(light["radiance"]) * scale).tolist()}},
                                     "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0, 0, 0]}}}
+        elif light["type"] == "ring":
+            from lashgen.render.lights import ring_light
+
+            out[f"light_{name}"] = ring_light(mi, light, np.asarray(rgb) * float(light["radiance"]) * scale)
+        elif light["type"] == "procedural_environment":
+            from lashgen.render.lights import procedural_environment
+
+            out[f"env_{name}"] = procedural_environment(mi, light, np.asarray(rgb) * scale)
         else:  # environment: vertical gradient from bottom to top radiance
             hgt, wid = ENV_ROWS, ENV_COLUMNS
             t = np.linspace(1, 0, hgt)[:, None, None]  # row 0 = up
@@ -362,7 +372,7 @@ def sensor_dict(mi, camera, *, spp, sampler="independent", seed=0):
 
 def build_scene(mi, eye, lashes, cameras, lights, look, *, spp=64, max_depth=8, light_scale=1.0,
                 include_eye=True, include_lashes=True, hide_emitters=False, target=None, workdir=None,
-                stand_in_eye=None, sentinel_at=None, sampler="independent", rr_depth=5):
+                stand_in_eye=None, sentinel_at=None, sampler="independent", rr_depth=5, skin_hairs=None):
     """Build the Mitsuba scene. Returns (scene, SceneInfo).
 
     eye : EyeRegion, rendered with its textured materials (may be None with stand_in_eye or
@@ -380,6 +390,8 @@ def build_scene(mi, eye, lashes, cameras, lights, look, *, spp=64, max_depth=8, 
         ldsampler) and the path depth where Russian roulette starts
     workdir : folder for the curve file (kept); default a temporary folder removed once the
         scene is loaded
+    skin_hairs : eye.brow.Hairs (brows, vellus) drawn as their own curve shape
+        (render.skin.SKIN_HAIR_SHAPE_ID), never a lash in the labels; None for none
     """
     target = np.asarray(target if target is not None else DEFAULT_LIGHT_TARGET, dtype=np.float64)
     has_lashes = include_lashes and lashes is not None and len(lashes)
@@ -401,12 +413,18 @@ def build_scene(mi, eye, lashes, cameras, lights, look, *, spp=64, max_depth=8, 
                             "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb",
                                                                         "value": list(STAND_IN_EYE_ALBEDO)}}}
         elif include_eye:
-            mats = material_dicts(mi, look)
+            mats = material_dicts(mi, look, eye=eye)
             for name, mesh in eye.meshes.items():
                 bsdf = mats.get(mesh.material)
                 if bsdf is None:
                     raise LashgenError(f"eye mesh {name!r}: unknown material {mesh.material!r}")
                 scene[f"eye_{name}"] = mesh_shape(mi, mesh, bsdf)
+            if skin_hairs is not None and len(skin_hairs):
+                from lashgen.render.skin import SKIN_HAIR_SHAPE_ID, hair_shape
+
+                scene[SKIN_HAIR_SHAPE_ID] = hair_shape(mi, skin_hairs, os.path.join(work, "skin_hair.txt"),
+                                                       sentinel_curve(eye.eyeball_center, 5),
+                                                       scale_tilt=HAIR_SCALE_TILT_DEG)
         if has_lashes:
             curves = lashes if isinstance(lashes, LashCurves) else lash_curves(lashes, look)
             k = curves.control_points.shape[1]

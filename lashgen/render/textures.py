@@ -201,3 +201,173 @@ def conjunctiva_texture(rng, *, size=(64, 256), tone=(0.70, 0.45, 0.42)):
     alb = white * (1 - mix) + pink * mix
     alb = alb * (1 + 0.08 * fbm(rng, (h, w), 5, octaves=3))[..., None]
     return np.clip(np.broadcast_to(alb, (h, w, 3)), 0, 1).astype(np.float32)
+
+
+def _wrap_blur(a, sigma):
+    """Gaussian blur of a periodic map (it wraps around in both axes)."""
+    p = int(np.ceil(4 * sigma))
+    return cv2.GaussianBlur(np.pad(a, p, mode="wrap"), (0, 0), sigma)[p:-p, p:-p]
+
+
+def skin_detail(rng, *, size=1024, span=12.8, pores=1.0):
+    """Fine skin relief that tiles (periodic in both axes): height (size, size) float32 in mm,
+    over a ``span`` mm square (12.5 um per texel at the defaults: finer than the ~20 um a
+    native capture resolves). The renderer repeats it over the skin as a second bump map.
+
+    - microrelief: the network of shallow furrows that divides skin into plateaus 0.2-0.6 mm
+      across (the zero crossings of band-limited noise), furrows ~40 um wide, ~12 um deep;
+    - pores: pits 40-90 um across, up to 20 um deep, about 1 per mm^2 (facial skin carries
+      0.5-2; ``pores`` scales the count);
+    - a little fine bumpiness.
+    Depths are choices, below the 20-60 um of skin-replica profilometry: subsurface scattering
+    smooths the relief's shading, so the rendered relief is kept shallower than the real one."""
+    shape = (size, size)
+    px = span / size  # mm per texel
+    furrow_w = 0.04 / px  # texels
+    cells = span / 0.45
+    lines = np.zeros(shape, np.float32)
+    for k, aspect in enumerate(((1.0, 1.0), (0.45, 1.6), (1.6, 0.45))):
+        n = fbm(rng, shape, cells / (1 + 0.35 * k), octaves=2, periodic_x=True, periodic_y=True, aspect=aspect)
+        g = np.hypot(*np.gradient(n)) + 1e-6  # |grad| per texel: distance to the zero crossing ~ |n| / |grad|
+        lines = np.maximum(lines, np.exp(-(np.abs(n) / g / furrow_w) ** 2) * (1.0 if k == 0 else 0.6))
+    height = -0.012 * lines
+    n_pores = int(rng.poisson(pores * span * span))
+    pits = np.zeros(shape, np.float32)
+    ys, xs = rng.integers(0, size, n_pores), rng.integers(0, size, n_pores)
+    np.add.at(pits, (ys, xs), rng.uniform(0.4, 1.0, n_pores).astype(np.float32))
+    sigma = 0.02 / px  # ~50 um wide pits
+    pits = _wrap_blur(pits, sigma) * (2 * np.pi * sigma ** 2)
+    height -= 0.02 * np.clip(pits, 0, 1.5)
+    height += 0.004 * fbm(rng, shape, span / 0.15, octaves=2, periodic_x=True, periodic_y=True)
+    return height.astype(np.float32)
+
+
+def _ridges(phase, width):
+    """Thin lines where ``phase`` crosses an integer: 1 on a line, falling to 0 ``width``
+    (in phase units) away."""
+    d = np.abs(phase - np.round(phase))
+    return np.exp(-(d / width) ** 2)
+
+
+def skin_regions(features, *, size=1024, redness=1.0, darkening=1.0, wrinkles=0.5, rng=None):
+    """Where the skin around an eye differs from its base tone and relief, in the skin uv's
+    texture space (row 0 at v = 0: y = -span / 2, see eye.skinmap).
+
+    features : eye.skinmap.SkinFeatures (left eye's frame, mm)
+    redness : scale on the lid margins' redness (thin skin over the marginal vessels)
+    darkening : scale on the upper-lid fold's and the under-eye darkening (periorbital
+        pigmentation and the thin skin over the orbicularis, bluish-purple)
+    wrinkles : 0 (none) .. 1: crow's feet at the outer corner, lines under the lower lid
+    Returns (albedo factor (size, size, 3), height (size, size) mm, roughness factor
+    (size, size)), all float32.
+
+    The tints are choices (multipliers on linear RGB): margins x (1.04, 0.80, 0.82) within
+    ~1 mm, the upper lid between margin and crease x (0.93, 0.86, 0.88) deepest at the crease,
+    under the eye x (0.90, 0.85, 0.91) 2-9 mm below the margin, strongest medially (the
+    tear trough); wrinkle furrows 0.1-0.2 mm wide, up to 40 um deep at wrinkles = 1.
+    """
+    rng = np.random.default_rng(0) if rng is None else rng
+    span = features.span
+    up, lo, cr = features.upper_margin, features.lower_margin, features.crease
+    xm, xl = features.medial_canthus[0], features.lateral_canthus[0]
+    # every layer lies in a window around the eye: compute there only
+    texel = span / size
+    box = np.array([[xm - 8.0, lo[:, 1].min() - 12.0], [xl + 22.0, max(cr[:, 1].max(), up[:, 1].max()) + 4.0]])
+    (c0, r0), (c1, r1) = np.clip(np.round((box + span / 2) / texel).astype(int), 0, size)
+    factor_full = np.ones((size, size, 3), np.float32)
+    height_full = np.zeros((size, size), np.float32)
+    rough_full = np.ones((size, size), np.float32)
+    if c1 <= c0 or r1 <= r0:
+        return factor_full, height_full, rough_full
+    x, y = np.meshgrid((np.arange(c0, c1, dtype=np.float32) + 0.5) * texel - span / 2,
+                       (np.arange(r0, r1, dtype=np.float32) + 0.5) * texel - span / 2, indexing="xy")
+    shape = x.shape
+    inside_x = np.clip((x - xm) / (xl - xm), 0, 1)
+    taper = np.sin(np.pi * inside_x) ** 0.7  # fades to the corners
+    y_up = np.interp(x, up[:, 0], up[:, 1])
+    y_lo = np.interp(x, lo[:, 0], lo[:, 1])
+    y_cr = np.interp(x, cr[:, 0], cr[:, 1])
+    d_up, d_lo = y - y_up, y_lo - y  # > 0 on the skin side of each margin
+    # distance to the nearer lid margin (mm): the margins drawn into the window, then a
+    # Euclidean distance transform
+    drawn = np.full(shape, 255, np.uint8)
+    for line in (up, lo):
+        pix = np.round(((line + span / 2) / texel - np.array([c0, r0]) - 0.5) * 16).astype(np.int32)
+        cv2.polylines(drawn, [pix], False, 0, thickness=1, shift=4)
+    d_margin = cv2.distanceTransform(drawn, cv2.DIST_L2, 5) * texel
+    factor = np.ones(shape + (3,), np.float32)
+
+    def tint(weight, rgb):
+        factor[...] *= 1.0 - weight[..., None] * (1.0 - np.asarray(rgb, np.float32))
+
+    tint(redness * np.exp(-(d_margin / 1.0) ** 2), (1.04, 0.80, 0.82))
+    band = np.maximum(d_up / np.maximum(y_cr - y_up, 1.0), 0)  # 0 at the margin, 1 at the crease
+    fold = np.where(d_up > 0, band ** 1.5 * np.exp(-np.maximum(band - 1.0, 0) / 0.15), 0.0) * taper
+    tint(darkening * fold, (0.93, 0.86, 0.88))
+    medial = np.clip(1.0 - inside_x, 0, 1)
+    under = np.exp(-((d_lo - 5.0) / 3.5) ** 2) * (d_lo > 0) * (0.6 + 0.6 * medial)
+    under *= np.clip((x - xm + 4.0) / 6.0, 0, 1) * np.clip((xl + 8.0 - x) / 8.0, 0, 1)
+    tint(darkening * under, (0.90, 0.85, 0.91))
+    # wrinkles: crow's feet fan out from the outer corner, 4-16 mm out, +-50 deg of lateral;
+    # each furrow fades in and out along its length (broken, of uneven depth)
+    warp = fbm(rng, shape, 5, octaves=2)
+    broken = np.clip(0.55 + 0.6 * fbm(rng, shape, 14, octaves=2), 0, 1)
+    lx, ly = x - xl, y - features.lateral_canthus[1]
+    r = np.hypot(lx, ly)
+    ang = np.arctan2(ly, lx)
+    fan = _ridges(ang / np.radians(100.0) * 9 + 0.3 * warp + 0.15 * np.log1p(r), 0.06 + 0.02 * broken)
+    fan *= np.exp(-((r - 9.0) / 6.0) ** 4) * np.exp(-(ang / np.radians(55.0)) ** 4) * (lx > 0) * broken
+    # lines under the lower lid, roughly parallel to its margin, 1.5-7 mm below it
+    lower_lines = _ridges(d_lo / 1.3 + 0.4 * warp, 0.05) * np.exp(-((d_lo - 4.0) / 2.5) ** 4) * (d_lo > 0)
+    lower_lines *= np.clip((x - xm) / 4.0, 0, 1) * np.exp(-np.maximum(x - xl, 0) / 6.0) * broken
+    # faint lines on the upper lid, along the margin
+    upper_lines = _ridges(d_up / 0.9 + 0.3 * warp, 0.05) * (d_up > 1.0) * (band < 1.0) * taper * broken
+    lines = np.maximum.reduce([fan, 0.7 * lower_lines, 0.35 * upper_lines])
+    factor *= (1.0 - 0.05 * wrinkles * lines)[..., None]
+    factor_full[r0:r1, c0:c1] = factor
+    height_full[r0:r1, c0:c1] = -0.04 * wrinkles * lines
+    # the margins and the moist inner corner are smoother (glossier) than the cheek
+    rough_full[r0:r1, c0:c1] = 1.0 - 0.3 * np.exp(-(d_margin / 0.8) ** 2)
+    factor, height, rough = factor_full, height_full, rough_full
+    return factor.astype(np.float32), height, rough.astype(np.float32)
+
+
+def environment_map(rng, *, size=(256, 512), windows=2, lamps=3, window_radiance=8.0, lamp_radiance=30.0,
+                    ambient=(0.25, 0.12)):
+    """A procedural interior as a latitude-longitude HDR (h, w, 3) float32, linear radiance
+    (white light: colour is applied by the caller), Mitsuba's envmap layout (row 0 up, +y up).
+
+    A room: ambient from ``ambient`` (ceiling, floor) with low-frequency variation (walls,
+    furniture), ``windows`` bright soft-edged rectangles near the horizon (15-35 deg wide,
+    20-45 deg tall, whose reflections in the cornea read as window catchlights) and ``lamps``
+    small bright spots above it (ceiling or desk lamps, 2-5 deg). The magnitudes are choices
+    that give a window ~30x brighter than the walls, a light-meter ratio of indoor daylight."""
+    h, w = size
+    theta = (np.arange(h, dtype=np.float32) + 0.5) / h * np.pi  # from the zenith
+    phi = (np.arange(w, dtype=np.float32) + 0.5) / w * 2 * np.pi
+    T, P = np.meshgrid(theta, phi, indexing="ij")
+    top, bottom = ambient
+    env = (bottom + (top - bottom) * (0.5 + 0.5 * np.cos(T))) * np.exp(0.35 * fbm(rng, size, 4, octaves=3,
+                                                                                   periodic_x=True))
+    env = np.repeat(env[..., None], 3, axis=2).astype(np.float32)
+    # a slight colour cast per wall (paint, daylight bounce)
+    cast = 1.0 + 0.08 * np.stack([fbm(rng, size, 2, octaves=2, periodic_x=True) for _ in range(3)], axis=-1)
+    env *= cast.astype(np.float32)
+
+    def soft_box(c_phi, c_theta, half_w, half_h, edge):
+        dphi = np.angle(np.exp(1j * (P - c_phi)))  # wrapped difference
+        return (1 / (1 + np.exp((np.abs(dphi) - half_w) / edge))) * (1 / (1 + np.exp((np.abs(T - c_theta) - half_h) / edge)))
+
+    for _ in range(int(windows)):
+        c_phi = rng.uniform(0, 2 * np.pi)
+        c_theta = np.radians(rng.uniform(70, 95))
+        half_w, half_h = np.radians(rng.uniform(7.5, 17.5)), np.radians(rng.uniform(10, 22.5))
+        env += (window_radiance * rng.uniform(0.5, 1.5) * soft_box(c_phi, c_theta, half_w, half_h, np.radians(0.7))
+                )[..., None].astype(np.float32)
+    for _ in range(int(lamps)):
+        c_phi, c_theta = rng.uniform(0, 2 * np.pi), np.radians(rng.uniform(15, 70))
+        r = np.radians(rng.uniform(1.0, 2.5))
+        ang = np.arccos(np.clip(np.sin(T) * np.sin(c_theta) * np.cos(P - c_phi) + np.cos(T) * np.cos(c_theta), -1, 1))
+        warm = np.array([1.0, 0.85, 0.65], np.float32)  # incandescent-ish against daylight windows
+        env += (lamp_radiance * rng.uniform(0.3, 1.0) * np.exp(-(ang / r) ** 2))[..., None] * warm
+    return env.astype(np.float32)

@@ -26,6 +26,7 @@ from lashgen.fileio import read_json
 from lashgen.model.params import LASH_MODELS
 
 SAMPLERS = ("independent", "stratified", "multijitter", "orthogonal", "ldsampler")
+LIGHT_KINDS = ("rig", "environment", "window", "ring")
 # key -> (default, (min allowed, max allowed), unit / meaning). A list default is a range.
 SPEC = {
     "image": {
@@ -54,6 +55,19 @@ SPEC = {
         "pitch": ([-10.0, 20.0], (-80.0, 80.0), "deg"),
         "intensity": ([0.7, 1.4], (0.01, 100.0), "scale on every light"),
         "colour_temperature": ([3800.0, 6800.0], (1500.0, 20000.0), "K"),
+        "kinds": ({"rig": 0.4, "environment": 0.25, "window": 0.2, "ring": 0.15}, None,
+                  "weights of the lighting kinds: the rig, a procedural interior, a window, a ring light"),
+        "window_distance": ([800.0, 2500.0], (100.0, 20000.0), "mm from the eye to the window's middle"),
+        "window_size": ([600.0, 1500.0], (50.0, 10000.0), "mm, width (height 1.0-1.6x)"),
+        "window_azimuth": ([35.0, 90.0], (0.0, 180.0), "deg off the camera axis, either side"),
+        "window_elevation": ([-5.0, 30.0], (-60.0, 80.0), "deg above the eye"),
+        "window_temperature": ([6500.0, 9500.0], (1500.0, 20000.0), "K (cool: daylight from the sky)"),
+        "room_level": ([0.02, 0.08], (0.0, 1.0), "window kind: the dim room's radiance / the window's"),
+        "ring_diameter": ([250.0, 460.0], (20.0, 2000.0), "mm, the ring's centre line"),
+        "ring_width": ([25.0, 45.0], (1.0, 500.0), "mm"),
+        "ring_temperature": ([5000.0, 6500.0], (1500.0, 20000.0), "K"),
+        "environment_windows": ([1.0, 3.0], (0.0, 8.0), "windows in a procedural interior (rounded)"),
+        "environment_lamps": ([0.0, 4.0], (0.0, 12.0), "lamps in a procedural interior (rounded)"),
     },
     "exposure": {
         "ev": ([-0.6, 0.4], (-5.0, 5.0), "stops around auto exposure"),
@@ -79,6 +93,25 @@ SPEC = {
                  None, "iris colour weights"),
         "lash_model": ("hair", None, "hair (melanin, Mitsuba hair BSDF) or diffuse (albedo)"),
         "lash_roughness": ([0.2, 0.35], (0.01, 1.0), "hair longitudinal roughness"),
+    },
+    "skin": {
+        "specular": ([0.3, 0.5], (0.0, 1.0), "principled specular (0.35: F0 of skin's refractive index ~1.4; "
+                                             "an oily film raises it)"),
+        "roughness": ([0.85, 1.2], (0.1, 3.0), "scale on the roughness map"),
+        "detail": ([0.5, 1.2], (0.0, 4.0), "scale on the fine relief (microrelief furrows ~12 um, pores ~20 um deep)"),
+        "wrinkles": ([0.0, 0.8], (0.0, 1.0), "crow's feet and lid lines, 0 none .. 1 deep (40 um)"),
+        "margin_redness": ([0.6, 1.4], (0.0, 3.0), "scale on the lid margins' redness"),
+        "darkening": ([0.3, 1.5], (0.0, 3.0), "scale on the upper-lid fold's and under-eye darkening"),
+    },
+    "hair": {
+        "brow_density": ([1.2, 2.0], (0.0, 20.0), "brow hairs per mm^2 of the brow band (230-430 a brow)"),
+        "brow_length": ([4.0, 8.0], (0.5, 30.0), "mm, per hair"),
+        "brow_thickness": ([0.7, 1.3], (0.1, 3.0), "scale on the brow band's height (8 mm at its head)"),
+        "brow_arch": ([1.0, 4.0], (0.0, 10.0), "mm the brow's lower edge rises at its peak"),
+        "brow_melanin": ([0.6, 1.0], (0.0, 3.0), "brow melanin / the lashes' mean melanin"),
+        "vellus_density": ([0.2, 0.6], (0.0, 20.0), "vellus hairs per mm^2 of lid and cheek skin"),
+        "vellus_length": ([0.4, 1.5], (0.05, 5.0), "mm, per hair"),
+        "vellus_eumelanin": ([0.05, 0.4], (0.0, 10.0), "per hair (lashes: 1-8)"),
     },
     "person": {
         "prior": (None, None, "prior file (lashgen calibrate) or null for the built-in prior"),
@@ -151,6 +184,10 @@ def validate(cfg, *, source="config"):
         raise LashgenError(f"{source}: look.iris: must map colours ({', '.join(IRIS_COLOURS)}) to weights >= 0")
     if out["eye"]["open"] + out["eye"]["half_closed"] > 1.0 + 1e-9:
         raise LashgenError(f"{source}: eye.open + eye.half_closed: must not exceed 1")
+    kinds = out["lighting"]["kinds"]
+    if not isinstance(kinds, dict) or not kinds or any(k not in LIGHT_KINDS or not _is_num(w) or w < 0
+                                                       for k, w in kinds.items()) or sum(kinds.values()) <= 0:
+        raise LashgenError(f"{source}: lighting.kinds: must map kinds ({', '.join(LIGHT_KINDS)}) to weights >= 0")
     if not isinstance(out["lighting"]["rig"], str):
         raise LashgenError(f"{source}: lighting.rig: must be a rig name or a path")
     if out["person"]["prior"] is not None and not isinstance(out["person"]["prior"], str):

@@ -58,6 +58,8 @@ class SampleSpec:
     full_well: float
     read_noise: float
     render_seed: int
+    light_kind: str = "rig"  # lighting kind (config lighting.kinds)
+    hair: dict | None = None  # brow and vellus settings (eye.brow.BrowSettings fields), None: no skin hair
 
 
 def _u(rng, r):
@@ -125,11 +127,73 @@ def draw_spec(config, seed, index):
         light["colour_temperature"] = float(temp * np.exp(0.05 * rng.normal()))
         lights.append(light)
     x = config["exposure"]
-    return SampleSpec(index=int(index), seed=int(seed), params=params.to_dict(), lash_seed=int(rng.integers(2 ** 31)),
+    # new draws come from their own streams, so the draws above stay what they were
+    skin_rng = stream(seed, "synth.skin", index)
+    look.update(_draw_skin(config, skin_rng))
+    hair = _draw_hair(config, skin_rng)
+    kind, extra = _draw_lights(config, stream(seed, "synth.light", index), cam, temp)
+    if kind != "rig":
+        lights = extra
+    x = config["exposure"]
+    return SampleSpec(light_kind=kind, hair=hair, index=int(index), seed=int(seed), params=params.to_dict(), lash_seed=int(rng.integers(2 ** 31)),
                       morphology=morph.to_dict(), look=look, camera=cam.to_dict(), lights=lights,
                       light_target=[float(v) for v in rig.target], light_scale=_u(rng, lt["intensity"]),
                       exposure_ev=_u(rng, x["ev"]), full_well=_u(rng, x["full_well"]),
                       read_noise=_u(rng, x["read_noise"]), render_seed=int(rng.integers(2 ** 31)))
+
+
+def _draw_skin(config, rng):
+    """The look's skin fields (render.scene.Look) from the config's skin section."""
+    sk = config["skin"]
+    return {"skin_specular": _u(rng, sk["specular"]), "skin_roughness": _u(rng, sk["roughness"]),
+            "skin_detail": _u(rng, sk["detail"]), "skin_wrinkles": _u(rng, sk["wrinkles"]),
+            "skin_margin_redness": _u(rng, sk["margin_redness"]), "skin_darkening": _u(rng, sk["darkening"])}
+
+
+def _draw_hair(config, rng):
+    """Brow and vellus settings (eye.brow.BrowSettings fields plus the brow's melanin as a
+    fraction of the lashes' mean)."""
+    h = config["hair"]
+    return {"brow_density": _u(rng, h["brow_density"]), "brow_length": list(h["brow_length"]),
+            "brow_thickness": _u(rng, h["brow_thickness"]), "brow_arch": _u(rng, h["brow_arch"]),
+            "vellus_density": _u(rng, h["vellus_density"]), "vellus_length": list(h["vellus_length"]),
+            "vellus_eumelanin": list(h["vellus_eumelanin"]), "brow_melanin_scale": _u(rng, h["brow_melanin"])}
+
+
+def _draw_lights(config, rng, cam, temperature):
+    """The sample's lighting kind and, unless it is the rig, its lights (rig light dicts)."""
+    lt = config["lighting"]
+    names = sorted(lt["kinds"])
+    w = np.array([lt["kinds"][n] for n in names], dtype=float)
+    kind = names[int(rng.choice(len(names), p=w / w.sum()))]
+    eye_pos = np.array(cam.to_world)[:3, 3] + np.array(cam.to_world)[:3, 2] * cam.focus_distance
+    cam_pos = np.array(cam.to_world)[:3, 3]
+    if kind == "ring":
+        d = _u(rng, lt["ring_diameter"])
+        return kind, [{"name": "ring", "type": "ring", "position": cam_pos.tolist(), "target": eye_pos.tolist(),
+                       "radius": d / 2, "width": _u(rng, lt["ring_width"]), "radiance": 4.0,
+                       "colour_temperature": _u(rng, lt["ring_temperature"])},
+                      {"name": "room", "type": "environment", "top": 0.05, "bottom": 0.02,
+                       "colour_temperature": float(temperature)}]
+    if kind == "window":
+        dist, width = _u(rng, lt["window_distance"]), _u(rng, lt["window_size"])
+        az = np.radians(_u(rng, lt["window_azimuth"])) * (1 if rng.random() < 0.5 else -1)
+        el = np.radians(_u(rng, lt["window_elevation"]))
+        view = cam_pos - eye_pos
+        yaw0 = np.arctan2(view[0], view[2])
+        direction = np.array([np.sin(yaw0 + az) * np.cos(el), np.sin(el), np.cos(yaw0 + az) * np.cos(el)])
+        level = _u(rng, lt["room_level"])
+        return kind, [{"name": "window", "type": "rectangle", "position": (eye_pos + dist * direction).tolist(),
+                       "target": eye_pos.tolist(), "size": [width, width * rng.uniform(1.0, 1.6)], "radiance": 6.0,
+                       "colour_temperature": _u(rng, lt["window_temperature"])},
+                      {"name": "room", "type": "environment", "top": 6.0 * level, "bottom": 6.0 * level * 0.6,
+                       "colour_temperature": float(temperature)}]
+    if kind == "environment":
+        return kind, [{"name": "interior", "type": "procedural_environment", "seed": int(rng.integers(2 ** 31)),
+                       "strength": 1.0, "colour_temperature": float(temperature),
+                       "windows": int(round(_u(rng, lt["environment_windows"]))),
+                       "lamps": int(round(_u(rng, lt["environment_lamps"])))}]
+    return kind, []
 
 
 def sample_paths(out_dir, index, *, linear=False, flat=False):
@@ -170,6 +234,19 @@ def read_meta(path):
         return json.load(f)
 
 
+def _skin_hairs(spec, eye, lashes):
+    """The sample's brows and vellus hair (eye.brow), None when its spec has none."""
+    if not spec.hair:
+        return None
+    from lashgen.eye.brow import BrowSettings, skin_hairs
+
+    h = dict(spec.hair)
+    scale = h.pop("brow_melanin_scale", 1.0)
+    settings = BrowSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in h.items()})
+    mel = np.asarray(lashes.melanin, dtype=float).reshape(-1, 2).mean(axis=0) if len(lashes) else np.array([2.0, 0.3])
+    return skin_hairs(eye, stream(spec.seed, "synth.hair", spec.index), settings, brow_melanin=mel * scale)
+
+
 @dataclass
 class EncodedSample:
     """A rendered sample as encoded files, not yet on disk: what a worker (a local process or
@@ -207,11 +284,12 @@ def encode_sample(spec, config, *, scratch, timings=None, eye=None, flat=False):
     cam = Camera.from_dict(spec.camera)
     look = Look(**spec.look)
     img = config["image"]
+    hairs = _skin_hairs(spec, eye, lashes)
     lap("geometry")
     Path(scratch).mkdir(parents=True, exist_ok=True)
     scene, info = build_scene(mi, eye, lashes, [cam], spec.lights, look, spp=img["spp"], max_depth=img["max_depth"],
                               rr_depth=img["rr_depth"], sampler=img["sampler"], light_scale=spec.light_scale,
-                              target=spec.light_target, workdir=str(scratch))
+                              target=spec.light_target, workdir=str(scratch), skin_hairs=hairs)
     lap("scene")
     linear = np.asarray(mi.render(scene, spp=img["spp"], seed=spec.render_seed), dtype=np.float32)
     lap("render")
