@@ -115,8 +115,9 @@ def _grow(surface, x, y, phi, length, elevation, radius, points, rng):
                                * n[:, None])
     r = radius[:, None] * (1.0 - 0.7 * s[None, :])
     # keep every point above the skin (the skin curves away under the brow, not everywhere)
-    floor = surface.z(pts[..., 0], pts[..., 1]) + r + SKIN_LIFT
-    pts[..., 2] = np.where(np.isfinite(floor), np.maximum(pts[..., 2], floor), pts[..., 2])
+    # (the root itself sits SKIN_LIFT above it, half sunk in: the hair leaves the skin there)
+    floor = surface.z(pts[:, 1:, 0], pts[:, 1:, 1]) + r[:, 1:] + SKIN_LIFT
+    pts[:, 1:, 2] = np.where(np.isfinite(floor), np.maximum(pts[:, 1:, 2], floor), pts[:, 1:, 2])
     return pts, r
 
 
