@@ -1,8 +1,10 @@
 """The skin's Mitsuba material and the hair on it (brows, vellus): the pieces of
 render.scene that know about skin.
 
-The skin BSDF is a principled BSDF (skin's oily sheen: a dielectric specular lobe of about
-4 % at normal incidence, on top of its diffuse albedo) under two bump maps:
+The skin BSDF is a principledthin BSDF whose ``flatness`` (Look.skin_translucency) gives the
+diffuse lobe a subsurface-like falloff (or a principled BSDF when it is 0), with skin's oily
+sheen (a dielectric specular lobe of ~3 % at normal incidence, refractive index ~1.4) on top
+of its diffuse albedo, under two bump maps:
 - a coarse one in the skin's planar uv (render.scene.SKIN_TEXTURE_SIZE texels over
   eye.region.SKIN_UV_SPAN mm): the bank's relief plus the individual's wrinkles, placed
   from the eye's own landmarks (textures.skin_regions);
@@ -84,15 +86,29 @@ def skin_bsdf(mi, look, bank, *, eye=None, bump_scale, min_roughness, sheen):
         albedo = albedo * factor
         height = height + h
         rough = rough * r
-    principled = {"type": "principled", "base_color": bitmap_texture(mi, np.clip(albedo, 0, 1)),
-                  "roughness": bitmap_texture(mi, np.clip(rough, min_roughness, 1.0), raw=True),
-                  "specular": float(look.skin_specular), "sheen": float(sheen)}
-    bsdf = principled
+    base = bitmap_texture(mi, np.clip(albedo, 0, 1))
+    roughness = bitmap_texture(mi, np.clip(rough, min_roughness, 1.0), raw=True)
+    if look.skin_translucency > 0:
+        # the subsurface look (docs/performance.md, "Skin subsurface"): principledthin's
+        # flatness blends its diffuse lobe towards a Hanrahan-Krueger subsurface lobe
+        bsdf = {"type": "principledthin", "base_color": base, "roughness": roughness,
+                "eta": specular_to_eta(look.skin_specular), "flatness": float(look.skin_translucency),
+                "sheen": float(sheen)}
+    else:
+        bsdf = {"type": "principled", "base_color": base, "roughness": roughness,
+                "specular": float(look.skin_specular), "sheen": float(sheen)}
     if look.skin_detail > 0:
         fine = bitmap_texture(mi, detail_map(), raw=True)
         fine["to_uv"] = mi.ScalarTransform4f().scale([SKIN_UV_SPAN / DETAIL_SPAN_MM] * 2 + [1.0])
         bsdf = {"type": "bumpmap", "arbitrary": fine, "scale": float(look.skin_detail), "bsdf": bsdf}
     return {"type": "bumpmap", "arbitrary": bitmap_texture(mi, height, raw=True), "scale": 1.0, "bsdf": bsdf}
+
+
+def specular_to_eta(specular):
+    """Refractive index whose normal-incidence reflectance is the principled BSDF's
+    0.08 * specular (0.35 -> 1.40)."""
+    f0 = np.sqrt(0.08 * float(specular))
+    return float((1 + f0) / (1 - f0))
 
 
 def hair_rows(hairs):

@@ -102,6 +102,7 @@ SPEC = {
         "wrinkles": ([0.0, 0.8], (0.0, 1.0), "crow's feet and lid lines, 0 none .. 1 deep (40 um)"),
         "margin_redness": ([0.6, 1.4], (0.0, 3.0), "scale on the lid margins' redness"),
         "darkening": ([0.3, 1.5], (0.0, 3.0), "scale on the upper-lid fold's and under-eye darkening"),
+        "translucency": ([0.3, 0.7], (0.0, 1.0), "flatness of the skin's principledthin BSDF (subsurface look)"),
     },
     "hair": {
         "brow_density": ([1.2, 2.0], (0.0, 20.0), "brow hairs per mm^2 of the brow band (230-430 a brow)"),

@@ -147,7 +147,8 @@ def _draw_skin(config, rng):
     sk = config["skin"]
     return {"skin_specular": _u(rng, sk["specular"]), "skin_roughness": _u(rng, sk["roughness"]),
             "skin_detail": _u(rng, sk["detail"]), "skin_wrinkles": _u(rng, sk["wrinkles"]),
-            "skin_margin_redness": _u(rng, sk["margin_redness"]), "skin_darkening": _u(rng, sk["darkening"])}
+            "skin_margin_redness": _u(rng, sk["margin_redness"]), "skin_darkening": _u(rng, sk["darkening"]),
+            "skin_translucency": _u(rng, sk["translucency"])}
 
 
 def _draw_hair(config, rng):
