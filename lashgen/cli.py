@@ -133,7 +133,7 @@ def cmd_render(args):
     cfg = _synth_config(args)
     cfg["camera"].update(yaw=[0.0, 0.0], pitch=[0.0, 0.0], roll=[0.0, 0.0], target_jitter=[0.0, 0.0],
                          focus_offset=[0.0, 0.0])
-    cfg["lighting"].update(rig=args.rig, yaw=[0.0, 0.0], pitch=[0.0, 0.0], intensity=[1.0, 1.0])
+    cfg["lighting"].update(rig=args.rig, yaw=[0.0, 0.0], pitch=[0.0, 0.0], intensity=[1.0, 1.0], kinds={"rig": 1.0})
     cfg["exposure"].update(ev=[0.0, 0.0])
     spec = draw_spec(cfg, args.seed, 0)
     from lashgen.render.rigs import load_rig

@@ -15,6 +15,24 @@ with ``fissure_height``):
   lie in 0.3-0.7, from drowsy to squinting (a choice, no source);
 - the shares 0.82 / 0.14 / 0.04 of open / half-closed / closed eyes are a choice that keeps
   most samples useful for lash segmentation while every state is represented.
+
+Lighting kinds (``lighting.kinds``, weights; the photos users segment are taken under all of
+them; the shares are a choice):
+- rig 0.4: the rig file (studio: key, fill and top softboxes), rotated by yaw / pitch;
+- environment 0.25: a procedural interior (render.textures.environment_map): 1-3 windows
+  15-35 deg wide near the horizon, 0-4 lamps, walls; its windows are the catchlights;
+- window 0.2: one large window (0.6-1.5 m wide, 1-1.6x as tall: a domestic window) 0.8-2.5
+  m away, 35-90 deg off the camera axis and -5..30 deg up (side light: a window is rarely
+  behind the photographer), 6500-9500 K (daylight from the sky: cooler than D65 in shade and
+  overcast), with a dim room (2-8 % of its radiance: indoor fill by the walls);
+- ring 0.15: a ring light around the lens, 250-460 mm across (10-18 inch ring lights), its
+  LED band 25-45 mm wide, 5000-6500 K (LED ring lights' daylight setting).
+Skin and hair (``skin``, ``hair``): the ranges widen the render defaults (render.scene.Look,
+eye.brow.BrowSettings, where each number's origin is written) to person-to-person spread:
+wrinkles 0-0.8 (from none to deep crow's feet), translucency 0.3-0.7, brow densities
+1.2-2.0 hairs per mm^2, brow melanin 0.6-1.0 of the lashes' (brows read slightly lighter
+than lashes), vellus 0.2-0.6 per mm^2 (kept below a real face's count: each costs render
+time and is well under a pixel at 640x480).
 """
 
 import copy

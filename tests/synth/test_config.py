@@ -53,6 +53,10 @@ def test_partial_config_overrides_only_its_keys(tmp_path):
     ({"eye": {"open_aperture": [0.5, 1.2]}}, r"eye.open_aperture: \[0.5, 1.2\] is outside the allowed range \[0, 1\]"),
     ({"eye": {"half_closed_aperture_sd": -0.1}}, r"eye.half_closed_aperture_sd: -0.1 is outside the allowed range"),
     ({"version": 3}, r"version: 3 is not supported"),
+    ({"lighting": {"kinds": {"candle": 1}}}, r"lighting.kinds: must map kinds \(rig, environment, window, ring\)"),
+    ({"lighting": {"kinds": {"ring": 0}}}, r"lighting.kinds: must map kinds"),
+    ({"skin": {"translucency": [0.2, 1.5]}}, r"skin.translucency: \[0.2, 1.5\] is outside the allowed range \[0, 1\]"),
+    ({"hair": {"brow_density": [-1, 1]}}, r"hair.brow_density: \[-1, 1\] is outside the allowed range"),
 ])
 def test_bad_configs_name_file_key_and_range(tmp_path, cfg, message):
     p = tmp_path / "c.json"

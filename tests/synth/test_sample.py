@@ -38,6 +38,30 @@ def test_specs_respect_the_config_ranges():
         assert 25.0 <= s.morphology["fissure_width"] <= 25.5
 
 
+def test_skin_hair_and_lighting_draws_follow_the_config_and_keep_the_earlier_draws():
+    cfg = tiny_config()
+    specs = [draw_spec(cfg, 3, i) for i in range(40)]
+    kinds = [s.light_kind for s in specs]
+    assert set(kinds) == {"rig", "environment", "window", "ring"}
+    for s in specs:
+        lo, hi = cfg["skin"]["wrinkles"]
+        assert lo <= s.look["skin_wrinkles"] <= hi and lo <= s.look["skin_wrinkles"] <= hi
+        assert cfg["hair"]["brow_density"][0] <= s.hair["brow_density"] <= cfg["hair"]["brow_density"][1]
+        types = {light["type"] for light in s.lights}
+        assert types == {"rig": {"rectangle", "environment"}, "ring": {"ring", "environment"},
+                         "window": {"rectangle", "environment"},
+                         "environment": {"procedural_environment"}}[s.light_kind]
+    # the new draws come from their own streams: changing their ranges leaves the rest as it was
+    other = tiny_config()
+    other["lighting"]["kinds"] = {"ring": 1.0}
+    other["skin"]["wrinkles"] = [0.9, 1.0]
+    for i in range(5):
+        a, b = asdict(draw_spec(cfg, 3, i)), asdict(draw_spec(other, 3, i))
+        for key in ("params", "morphology", "camera", "lash_seed", "exposure_ev", "render_seed"):
+            assert a[key] == b[key], key
+        assert b["light_kind"] == "ring" and b["look"]["skin_wrinkles"] >= 0.9
+
+
 def test_eye_apertures_follow_the_config():
     cfg = tiny_config()
     cfg["eye"].update(open=1.0, half_closed=0.0, open_aperture=[0.9, 0.95])
