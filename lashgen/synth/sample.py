@@ -167,8 +167,8 @@ def _draw_lights(config, rng, cam, temperature):
     names = sorted(lt["kinds"])
     w = np.array([lt["kinds"][n] for n in names], dtype=float)
     kind = names[int(rng.choice(len(names), p=w / w.sum()))]
-    eye_pos = np.array(cam.to_world)[:3, 3] + np.array(cam.to_world)[:3, 2] * cam.focus_distance
-    cam_pos = np.array(cam.to_world)[:3, 3]
+    cam_pos = cam.origin
+    eye_pos = cam_pos + cam.forward * cam.focus_distance  # the focused point: about the lid margin
     if kind == "ring":
         d = _u(rng, lt["ring_diameter"])
         return kind, [{"name": "ring", "type": "ring", "position": cam_pos.tolist(), "target": eye_pos.tolist(),
