@@ -109,12 +109,7 @@ def regrow(capture, cloud_file, spec):
     anchors = np.concatenate([areas[lid].vertices for lid in ("upper", "lower")])
     vm, _ = maps_mod.probability_maps(cap, cap.views, "truth", anchors=anchors, settings=s)
     raw, _ = grow3d.grow_lashes_3d(cloud.subset(cloud.confidence >= s.min_confidence), s)
-    ln, _, rd = filters.orient_to_roots(raw, areas)
-    length = np.array([filters.polyline_length(x) for x in ln])
-    ln = [x for x, k in zip(ln, (length >= s.min_length_mm) & (rd <= s.max_root_distance_mm)) if k]
-    ln, _ = filters.extend_ends(ln, vm, s)
-    ln = [ln[i] for i in filters.remove_duplicates(ln, threshold=s.duplicate_mm)]
-    ln, lids, _ = filters.orient_to_roots(ln, areas)
+    ln, lids, _ = filters.apply_filters(raw, areas, vm, s)
     strands = Strands([Strand(lid, filters.resample(x, s.output_spacing_mm)) for x, lid in zip(ln, lids)])
     return summary_line(score_strands(strands, read_strands(cap.truth_path)))
 

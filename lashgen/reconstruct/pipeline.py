@@ -149,26 +149,12 @@ def run_reconstruction(capture_dir, *, masks="builtin", views=None, settings=Non
 
     # 6: filters
     prog.start("filters")
-    lines, lids, rootd = filters.orient_to_roots(raw, areas)
-    lengths = np.array([filters.polyline_length(ln) for ln in lines])
-    keep = (lengths >= s.min_length_mm) & (rootd <= s.max_root_distance_mm)
-    counts = {"grown": len(lines), "too_short": int((lengths < s.min_length_mm).sum()),
-              "root_too_far": int(((lengths >= s.min_length_mm) & (rootd > s.max_root_distance_mm)).sum())}
-    lines = [ln for ln, k in zip(lines, keep) if k]
-    prog(1, 4)
-    lines, added = filters.extend_ends(lines, vmaps, s)
-    counts["extended_mm"] = round(added, 3)
-    prog(2, 4)
-    kept = filters.remove_duplicates(lines, threshold=s.duplicate_mm)
-    counts["duplicates"] = len(lines) - len(kept)
-    lines = [lines[i] for i in kept]
-    prog(3, 4)
-    lines, lids, rootd = filters.orient_to_roots(lines, areas)
+    lines, lids, counts = filters.apply_filters(raw, areas, vmaps, s)
     strands = Strands([Strand(lid, filters.resample(ln, s.output_spacing_mm)) for ln, lid in zip(lines, lids)])
     counts["lashes"] = len(strands)
     counts["upper"] = len(strands.by_lid("upper"))
     counts["lower"] = len(strands.by_lid("lower"))
-    prog(4, 4)
+    prog(1, 1)
     report["stages"]["filters"] = {"seconds": prog.done(), "cpu_seconds": prog.cpu, **counts}
     report["seconds"] = time.time() - t_all
     report["cpu_seconds"] = sum(v["cpu_seconds"] for v in report["stages"].values())

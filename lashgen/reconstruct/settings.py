@@ -59,7 +59,14 @@ class ReconstructSettings:
     seed_rejection_mm: float = _f(0.2, 0.0, 5.0, "mm, no 3D seed this close to a grown lash (seed: 0.2)")
     min_candidates: int = _f(3, 1, 1000, "a 3D lash grows while its cone holds at least this many points (seed: 3)")
     # -- filters (seed 3.5) ---------------------------------------------------------------
-    min_length_mm: float = _f(2.0, 0.0, 50.0, "mm, shorter lashes are removed (seed: 2)")
+    link_gap_mm: float = _f(0.0, 0.0, 5.0, "mm, fragments whose ends are this close (directions agreeing) are "
+                                          "joined before the length filter (0: off)")
+    link_angle_deg: float = _f(20.0, 0.0, 90.0, "deg, largest angle between a joined pair's end directions and gap")
+    min_seed_length_mm: float = _f(1.0, 0.0, 50.0, "mm, shorter grown lashes are removed before their ends grow "
+                                                 "through the maps (seed: 2, the length filter before the end growing; "
+                                                 "1 won on held-out captures, docs/reconstruct.md)")
+    min_length_mm: float = _f(2.0, 0.0, 50.0, "mm, lashes shorter than this after the end growing are removed "
+                                            "(seed: 2)")
     max_root_distance_mm: float = _f(8.0, 0.0, 50.0, "mm, lashes rooted farther from the lid edges are removed "
                                                      "(seed: 8)")
     extend_threshold: float = _f(0.4, 0.0, 1.0, "ends grow on while the maps' mean value exceeds this (seed: 0.4)")
@@ -67,6 +74,8 @@ class ReconstructSettings:
     extend_cone_deg: float = _f(20.0, 0.0, 90.0, "deg, full aperture of the end-growing candidates")
     extend_views: float = _f(1.0, 0.0, 1.0, "share of the views (the best) whose mean scores an end-growing "
                                           "candidate (1: all views, as the seed)")
+    root_stop: int = _f(1, 0, 1, "1: a root end grows through the maps only while it comes closer to the "
+                                 "implantation areas (0: as the seed, no such stop)")
     max_extend_mm: float = _f(6.0, 0.0, 50.0, "mm, most an end grows through the maps")
     duplicate_mm: float = _f(0.1, 0.0, 5.0, "mm, of two lashes closer than this on average the shorter goes "
                                             "(seed: 0.1)")
