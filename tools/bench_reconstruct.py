@@ -116,31 +116,22 @@ def regrow(capture, cloud_file, spec):
 
 def semantic(capture, strands, work):
     """fit-model on the reconstructed and the true strands: per lid count, mean length and
-    mean curvature of the fitted lashes, and the relative differences."""
-    import numpy as np
-
+    mean curvature of the fitted lashes, and the relative differences
+    (tools/semantic_compare.py)."""
     from lashgen.capture.format import Capture
-    from lashgen.cli import main as cli
-    from lashgen.fileio import read_json
     from lashgen.model import write_strands
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import semantic_compare
 
     cap = Capture.read(capture)
     work = Path(work)
     work.mkdir(parents=True, exist_ok=True)
     write_strands(strands, work / "recon.json")
-    eye = str(cap.path(cap.eye_registered))
-    out = {}
-    for name, src in (("recon", work / "recon.json"), ("truth", cap.path(cap.strands))):
-        assert cli(["fit-model", "--strands", str(src), "--eye", eye, "--out", str(work / f"{name}.params.json")]) == 0
-        lashes = read_json(work / f"{name}.params.report.json")["lashes"]
-        lid = np.array(lashes["eyelid"])
-        out[name] = {l: {"count": int((lid == l).sum()),
-                         "mean_length_mm": float(np.mean(np.array(lashes["length"])[lid == l])),
-                         "mean_curvature": float(np.mean(np.array(lashes["curvature"])[lid == l]))}
-                     for l in ("upper", "lower")}
-    out["relative_difference"] = {l: {k: (out["recon"][l][k] - out["truth"][l][k]) / abs(out["truth"][l][k])
-                                      for k in out["truth"][l]} for l in ("upper", "lower")}
-    return out
+    eye = cap.path(cap.eye_registered)
+    reports = [semantic_compare.fit_model(src, eye, work / f"{name}.params.json")
+               for name, src in (("recon", work / "recon.json"), ("truth", cap.path(cap.strands)))]
+    return semantic_compare.compare(*reports)
 
 
 def main():
