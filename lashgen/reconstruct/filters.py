@@ -9,7 +9,8 @@
   ``extend_step_mm`` ahead of the end, in directions inside a cone of full aperture
   ``extend_cone_deg`` around the last segment; the segment to each is projected into the
   views and the mean map value it covers (robust mean over views, as in matching) taken;
-  the best candidate is added while that value exceeds ``extend_threshold``;
+  the best candidate is added while that value exceeds ``extend_threshold`` (at a tip,
+  once the roots are known, ``extend_tip_threshold``);
 - lashes shorter than ``min_length_mm`` are removed (after the end growing: with
   ``min_seed_length_mm`` = ``min_length_mm`` this is the seed's order, shorter lashes
   removed before the end growing);
@@ -81,7 +82,8 @@ def extend_ends(lines, maps, settings, *, areas=None):
     """Grow both ends of every lash through the probability maps (see module
     docstring). With ``areas`` (the implantation areas) the lines are root -> tip and a
     root end grows only while each step brings it closer to the implantation areas (it
-    stops at the lid instead of running on along the lid margin or into the skin).
+    stops at the lid instead of running on along the lid margin or into the skin), and a
+    tip end while the maps exceed ``extend_tip_threshold`` (a lash tapers to its tip).
     Returns the lines and the total length added (mm)."""
     s = settings
     if not lines or s.max_extend_mm <= 0:
@@ -110,7 +112,10 @@ def extend_ends(lines, maps, settings, *, areas=None):
         score = segment_map_score(maps, a, b, share=s.extend_views)
         best = np.argmax(score, axis=1)
         bs = score[np.arange(len(idx)), best]
-        grow = bs > s.extend_threshold
+        thr = np.full(len(idx), s.extend_threshold)
+        if areas is not None:
+            thr[idx % 2 == 1] = s.extend_tip_threshold
+        grow = bs > thr
         if areas is not None:
             root = idx % 2 == 0
             if root.any():

@@ -70,6 +70,8 @@ class ReconstructSettings:
     max_root_distance_mm: float = _f(8.0, 0.0, 50.0, "mm, lashes rooted farther from the lid edges are removed "
                                                      "(seed: 8)")
     extend_threshold: float = _f(0.4, 0.0, 1.0, "ends grow on while the maps' mean value exceeds this (seed: 0.4)")
+    extend_tip_threshold: float = _f(0.3, 0.0, 1.0, "tip ends grow on while the maps' mean value exceeds this "
+                                                  "(seed: 0.4, as every end; a tip tapers, docs/reconstruct.md)")
     extend_step_mm: float = _f(0.2, 0.01, 5.0, "mm, length of one end-growing step")
     extend_cone_deg: float = _f(20.0, 0.0, 90.0, "deg, full aperture of the end-growing candidates")
     extend_views: float = _f(1.0, 0.0, 1.0, "share of the views (the best) whose mean scores an end-growing "
