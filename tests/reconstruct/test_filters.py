@@ -100,3 +100,21 @@ def test_short_fragments_seed_whole_lashes_through_the_maps():
     for ln, p in zip(sorted(lines, key=lambda x: x[0][0]), sorted(pts, key=lambda x: x[0][0])):
         assert filters.polyline_length(ln) > 0.8 * filters.polyline_length(p)
         assert np.linalg.norm(ln[0] - p[0]) < 0.4
+
+
+def test_tips_grow_on_through_fainter_maps():
+    region, pts, _ = _true_lashes(4)
+    s = ReconstructSettings()
+    cams = rig_cameras(512, 384)
+    body = synthetic_maps(cams, [p[:10] for p in pts], settings=s)
+    tips = synthetic_maps(cams, [p[9:] for p in pts], settings=s)
+    for b, t in zip(body, tips):  # the tips' maps at 0.4: a tapering lash
+        b.prob = np.maximum(b.prob, 0.4 * t.prob)
+    cut = [p[2:8] for p in pts]
+    at_04, _ = filters.extend_ends(cut, body, ReconstructSettings(extend_tip_threshold=0.4), areas=region.implantation)
+    at_03, _ = filters.extend_ends(cut, body, s, areas=region.implantation)
+    # measured: 0.14-0.25 mm grown past the bright part at 0.4, 1.7-3.7 mm (70-100 % of the tip) at 0.3
+    for a, b, p in zip(at_04, at_03, pts):
+        tip_len = filters.polyline_length(p[9:])
+        assert filters.polyline_length(a) < filters.polyline_length(p[:10]) + 0.3 * tip_len
+        assert filters.polyline_length(b) > filters.polyline_length(p[:10]) + 0.6 * tip_len
