@@ -80,11 +80,11 @@ def area_distance(areas, points):
 
 def extend_ends(lines, maps, settings, *, areas=None):
     """Grow both ends of every lash through the probability maps (see module
-    docstring). With ``areas`` (the implantation areas) the lines are root -> tip and a
-    root end grows only while each step brings it closer to the implantation areas (it
-    stops at the lid instead of running on along the lid margin or into the skin), and a
-    tip end while the maps exceed ``extend_tip_threshold`` (a lash tapers to its tip).
-    Returns the lines and the total length added (mm)."""
+    docstring). With ``areas`` (the implantation areas) the lines are root -> tip: a tip
+    end grows while the maps exceed ``extend_tip_threshold`` (a lash tapers to its tip)
+    and, with ``settings.root_stop``, a root end only while each step brings it closer to
+    the implantation areas (it stops at the lid instead of running on along the lid
+    margin or into the skin). Returns the lines and the total length added (mm)."""
     s = settings
     if not lines or s.max_extend_mm <= 0:
         return lines, 0.0
@@ -116,7 +116,7 @@ def extend_ends(lines, maps, settings, *, areas=None):
         if areas is not None:
             thr[idx % 2 == 1] = s.extend_tip_threshold
         grow = bs > thr
-        if areas is not None:
+        if areas is not None and s.root_stop:
             root = idx % 2 == 0
             if root.any():
                 cand = b[np.arange(len(idx)), best][root]
@@ -288,7 +288,7 @@ def apply_filters(raw, areas, maps, settings):
     far = ~short & (rootd > s.max_root_distance_mm)
     counts.update(too_short=int(short.sum()), root_too_far=int(far.sum()))
     lines = [ln for ln, k in zip(lines, ~short & ~far) if k]
-    lines, added = extend_ends(lines, maps, s, areas=areas if s.root_stop else None)
+    lines, added = extend_ends(lines, maps, s, areas=areas)
     counts["extended_mm"] = round(added, 3)
     lengths = np.array([polyline_length(ln) for ln in lines])
     counts["too_short_extended"] = int((lengths < s.min_length_mm).sum())

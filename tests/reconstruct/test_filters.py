@@ -76,7 +76,7 @@ def test_root_ends_stop_at_the_lid():
                             p]) for p in pts]
     maps = synthetic_maps(rig_cameras(512, 384), back, settings=s)
     cut = [p[4:] for p in pts]  # root part missing, ordered root -> tip
-    free, _ = filters.extend_ends(cut, maps, s)
+    free, _ = filters.extend_ends(cut, maps, ReconstructSettings(root_stop=0), areas=region.implantation)
     stop, _ = filters.extend_ends(cut, maps, s, areas=region.implantation)
     d_free = filters.area_distance(region.implantation, np.array([g[0] for g in free]))
     d_stop = filters.area_distance(region.implantation, np.array([g[0] for g in stop]))
