@@ -109,43 +109,29 @@ def regrow(capture, cloud_file, spec):
     anchors = np.concatenate([areas[lid].vertices for lid in ("upper", "lower")])
     vm, _ = maps_mod.probability_maps(cap, cap.views, "truth", anchors=anchors, settings=s)
     raw, _ = grow3d.grow_lashes_3d(cloud.subset(cloud.confidence >= s.min_confidence), s)
-    ln, _, rd = filters.orient_to_roots(raw, areas)
-    length = np.array([filters.polyline_length(x) for x in ln])
-    ln = [x for x, k in zip(ln, (length >= s.min_length_mm) & (rd <= s.max_root_distance_mm)) if k]
-    ln, _ = filters.extend_ends(ln, vm, s)
-    ln = [ln[i] for i in filters.remove_duplicates(ln, threshold=s.duplicate_mm)]
-    ln, lids, _ = filters.orient_to_roots(ln, areas)
+    ln, lids, _ = filters.apply_filters(raw, areas, vm, s)
     strands = Strands([Strand(lid, filters.resample(x, s.output_spacing_mm)) for x, lid in zip(ln, lids)])
     return summary_line(score_strands(strands, read_strands(cap.truth_path)))
 
 
 def semantic(capture, strands, work):
     """fit-model on the reconstructed and the true strands: per lid count, mean length and
-    mean curvature of the fitted lashes, and the relative differences."""
-    import numpy as np
-
+    mean curvature of the fitted lashes, and the relative differences
+    (tools/semantic_compare.py)."""
     from lashgen.capture.format import Capture
-    from lashgen.cli import main as cli
-    from lashgen.fileio import read_json
     from lashgen.model import write_strands
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import semantic_compare
 
     cap = Capture.read(capture)
     work = Path(work)
     work.mkdir(parents=True, exist_ok=True)
     write_strands(strands, work / "recon.json")
-    eye = str(cap.path(cap.eye_registered))
-    out = {}
-    for name, src in (("recon", work / "recon.json"), ("truth", cap.path(cap.strands))):
-        assert cli(["fit-model", "--strands", str(src), "--eye", eye, "--out", str(work / f"{name}.params.json")]) == 0
-        lashes = read_json(work / f"{name}.params.report.json")["lashes"]
-        lid = np.array(lashes["eyelid"])
-        out[name] = {l: {"count": int((lid == l).sum()),
-                         "mean_length_mm": float(np.mean(np.array(lashes["length"])[lid == l])),
-                         "mean_curvature": float(np.mean(np.array(lashes["curvature"])[lid == l]))}
-                     for l in ("upper", "lower")}
-    out["relative_difference"] = {l: {k: (out["recon"][l][k] - out["truth"][l][k]) / abs(out["truth"][l][k])
-                                      for k in out["truth"][l]} for l in ("upper", "lower")}
-    return out
+    eye = cap.path(cap.eye_registered)
+    reports = [semantic_compare.fit_model(src, eye, work / f"{name}.params.json")
+               for name, src in (("recon", work / "recon.json"), ("truth", cap.path(cap.strands)))]
+    return semantic_compare.compare(*reports)
 
 
 def main():
