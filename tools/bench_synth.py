@@ -23,7 +23,7 @@ shared machine, prefer the load-independent figures (RMSE at a given spp, CPU-se
     python tools/bench_synth.py throughput [--k 20] [--workers 1 2]
     python tools/bench_synth.py memory [--sizes 50 500]
     python tools/bench_synth.py profile [--k 4]
-    python tools/bench_synth.py quality [--k 8] [--width 160 --height 120] [--ref-spp 1024]
+    python tools/bench_synth.py quality [--k 8] [--width 320 --height 240] [--ref-spp 1024]
     python tools/bench_synth.py scaling [--k 6] [--width 320 --height 240 --spp 16]
     python tools/bench_synth.py sizes DIR
 """
@@ -216,7 +216,7 @@ def profile(args):
           + f"; total {sum(sizes.values()) / 1e6:.3f} MB per sample")
 
 
-QUALITY_CODE = r'''
+QUALITY_CODE = r"""
 import json, sys, time
 import numpy as np
 from lashgen.render.backend import mitsuba
@@ -224,6 +224,7 @@ from lashgen.synth.config import defaults
 from lashgen.synth.sample import draw_spec
 from lashgen.render.scene import build_scene, sensor_dict, Look
 from lashgen.render.labels import label_pass
+from lashgen.render.denoise import denoise, guided_integrator, split_guided
 from lashgen.image import auto_exposure, srgb_encode
 from lashgen.camera import Camera
 from lashgen.eye import build_eye_region, Morphology
@@ -233,85 +234,125 @@ a = json.loads(sys.argv[1])
 mi = mitsuba()
 cfg = defaults(); cfg["image"].update(width=a["width"], height=a["height"])
 
-def scene_of(s):
+def scene_of(s, lights):
     eye = build_eye_region(Morphology.from_dict(s.morphology))
     lashes = sample_lashes(LashSetParams.from_dict(s.params), eye, s.lash_seed)
     return build_scene(mi, eye, lashes, [Camera.from_dict(s.camera)], s.lights, Look(**s.look), spp=4,
-                       light_scale=s.light_scale, target=s.light_target)
+                       light_scale=s.light_scale, target=s.light_target, light_sampling=lights)
 
-def render(scene, cam, v, seed):  # one scene; the sampler and the integrator vary
+def render(scenes, cam, v, seed):  # CPU-seconds of the whole process: the render and the denoiser
     sensor = mi.load_dict(sensor_dict(mi, cam, spp=v["spp"], sampler=v["sampler"], seed=seed))
-    integ = mi.load_dict({"type": "path", "max_depth": v["max_depth"], "rr_depth": v["rr_depth"]})
+    path = {"type": "path", "max_depth": v["max_depth"], "rr_depth": v["rr_depth"]}
+    dn = v.get("denoise", "off")
+    integ = mi.load_dict(guided_integrator(path) if dn == "guided" else path)
     c, t = time.process_time(), time.perf_counter()
-    img = np.asarray(mi.render(scene, sensor=sensor, integrator=integ, seed=seed), dtype=np.float64)
+    img = np.asarray(mi.render(scenes[v.get("lights", "uniform")], sensor=sensor, integrator=integ, seed=seed),
+                     dtype=np.float32)
+    if dn == "guided":
+        img = denoise(*split_guided(img))
+    elif dn == "color":
+        img = denoise(img)
     return img, time.process_time() - c, time.perf_counter() - t, sensor.sampler().sample_count()
 
 def to8(img, scale):
     return srgb_encode(np.clip(img * scale, 0, 1)) * 255.0
 
 ref_v = {"sampler": "independent", "spp": a["ref_spp"], "max_depth": 8, "rr_depth": 5}
-s = draw_spec(cfg, a["seed"], 10_000)
-scene, _ = scene_of(s)
-for v in a["variants"]:  # warm-up: compile every variant's kernels once
-    render(scene, Camera.from_dict(s.camera), v, 1)
 for i in range(a["k"]):
     s = draw_spec(cfg, a["seed"], i)
     cam = Camera.from_dict(s.camera)
-    scene, info = scene_of(s)
-    ref = render(scene, cam, ref_v, 12345 + i)[0]
-    labels = label_pass(mi, scene, info, cam, subsamples=16, seed=s.render_seed)
-    lash = labels.alpha > 0.1
-    scale = auto_exposure(ref.astype(np.float32))
+    scenes = {"uniform": scene_of(s, "uniform")}
+    info = scenes["uniform"][1]
+    scenes = {"uniform": scenes["uniform"][0]}
+    if any(v.get("lights") == "power" for v in a["variants"]):
+        scenes["power"] = scene_of(s, "power")[0]
+    ref, ref_cpu, _, _ = render(scenes, cam, ref_v, 12345 + i)
+    labels = {}
+    for n in a["label_samples"]:  # the label pass's rays: CPU-seconds, matte error vs the most rays
+        c = time.process_time()
+        labels[n] = label_pass(mi, scenes["uniform"], info, cam, subsamples=n, seed=s.render_seed)
+        labels[n] = (labels[n], time.process_time() - c)
+    top = labels[max(labels)][0].alpha
+    for n, (lab, cpu) in labels.items():
+        m = top > 0.1  # the lash pixels of the most-rays matte
+        print(json.dumps({"sample": i, "label_samples": n, "cpu_s": cpu, "matte_mae": float(np.abs(lab.alpha - top)[m].mean()),
+                          "instances_agree": float((lab.instances == labels[max(labels)][0].instances)[m].mean())}), flush=True)
+    lash = labels[16][0].alpha > 0.1 if 16 in labels else top > 0.1
+    scale = auto_exposure(ref)
     r8 = to8(ref, scale)
-    for v in a["variants"]:
-        img, cpu, wall, spp = render(scene, cam, v, s.render_seed)
-        d = (to8(img, scale) - r8) ** 2
-        print(json.dumps({"sample": i, "variant": v["name"], "spp": spp, "rmse": float(np.sqrt(d.mean())),
-                          "rmse_lash": float(np.sqrt(d[lash].mean())) if lash.any() else None,
-                          "lash_px": int(lash.sum()), "cpu_s": cpu, "wall_s": wall}), flush=True)
-'''
+    # fixed order, repeated on the first samples: pass 0 scores (and on sample 0 compiles), later passes time
+    for rep in range(a["repeats"] if i < a["timed_samples"] else 1):
+        for v in a["variants"]:
+            img, cpu, wall, spp = render(scenes, cam, v, s.render_seed)
+            d = (to8(img, scale) - r8) ** 2
+            if rep == 0:
+                np.save(f"{a['save']}/s{i}_{v['name'].replace(' ', '_').replace(',', '')}.npy", to8(img, scale).astype(np.uint8)) if a.get("save") else None
+            print(json.dumps({"sample": i, "rep": rep, "variant": v["name"], "spp": spp, "rmse": float(np.sqrt(d.mean())),
+                              "rmse_lash": float(np.sqrt(d[lash].mean())) if lash.any() else None,
+                              "lash_px": int(lash.sum()), "cpu_s": cpu, "wall_s": wall, "ref_cpu_s": ref_cpu}), flush=True)
+    if a.get("save"):
+        np.save(f"{a['save']}/s{i}_ref.npy", r8.astype(np.uint8)); np.save(f"{a['save']}/s{i}_lash.npy", lash)
+"""
 
 
-# spp the samplers accept as given: squares (stratified, multijitter), squares of primes
-# (orthogonal), squares of powers of two (ldsampler)
-VARIANTS = [("independent", 64, 8, 5), ("independent", 36, 8, 5),
-            ("stratified", 64, 8, 5), ("stratified", 36, 8, 5),
-            ("multijitter", 64, 8, 5), ("multijitter", 49, 8, 5), ("multijitter", 36, 8, 5),
-            ("orthogonal", 49, 8, 5), ("ldsampler", 64, 8, 5), ("ldsampler", 16, 8, 5),
-            ("independent", 64, 6, 5), ("independent", 64, 8, 3)]
+# (sampler, spp, max_depth, rr_depth, light sampling, denoise). spp the samplers accept as
+# given: squares (stratified, multijitter), squares of primes (orthogonal), squares of powers
+# of two (ldsampler)
+VARIANTS = [("independent", 64, 8, 5, "uniform", "off"),
+            ("multijitter", 49, 8, 5, "uniform", "off"), ("multijitter", 36, 8, 5, "uniform", "off"),
+            ("multijitter", 25, 8, 5, "uniform", "off"), ("ldsampler", 64, 8, 5, "uniform", "off"),
+            ("independent", 64, 8, 5, "power", "off"), ("multijitter", 49, 8, 5, "power", "off"),
+            ("independent", 64, 8, 5, "uniform", "guided"), ("independent", 16, 8, 5, "uniform", "guided"),
+            ("multijitter", 25, 8, 5, "uniform", "guided"), ("multijitter", 16, 8, 5, "uniform", "guided"),
+            ("multijitter", 16, 8, 5, "uniform", "color"), ("multijitter", 9, 8, 5, "uniform", "guided"),
+            ("multijitter", 4, 8, 5, "uniform", "guided")]
 
 
 def quality(args):
-    variants = [{"name": f"{s} {n} spp, depth {d}, rr {r}", "sampler": s, "spp": n, "max_depth": d, "rr_depth": r}
-                for s, n, d, r in VARIANTS]
+    variants = [{"name": f"{s} {n} spp, depth {d}, rr {r}, lights {li}, denoise {dn}", "sampler": s, "spp": n,
+                 "max_depth": d, "rr_depth": r, "lights": li, "denoise": dn} for s, n, d, r, li, dn in VARIANTS]
     l0 = load()
     p = subprocess.Popen([sys.executable, "-c", QUALITY_CODE, json.dumps({**vars(args), "variants": variants})],
                          stdout=subprocess.PIPE, text=True)
-    rows = []
+    rows, lab = [], []
     for line in p.stdout:
         if line.startswith("{"):
-            rows.append(json.loads(line))
+            (lab if "label_samples" in line else rows).append(json.loads(line))
             if args.raw:
                 print(line.rstrip(), flush=True)
     if p.wait():
         raise SystemExit("quality: the render process failed")
     base = variants[0]["name"]
-    by = {v["name"]: [r for r in rows if r["variant"] == v["name"]] for v in variants}
-    ks = sorted({r["sample"] for r in rows})
+    scored = [r for r in rows if r["rep"] == 0]
+    by = {v["name"]: [r for r in scored if r["variant"] == v["name"]] for v in variants}
+    # cost: CPU-seconds of the timed passes (rep >= 1: kernels compiled) of the first samples
+    cost = {v["name"]: statistics.median([r["cpu_s"] for r in rows if r["variant"] == v["name"] and r["rep"] >= 1]
+                                         or [r["cpu_s"] for r in by[v["name"]]]) for v in variants}
+    ks = sorted({r["sample"] for r in scored})
 
-    def ratio(name, key):  # median over samples of variant / baseline
+    def ratios(name, key):  # per sample: variant / baseline
         b = {r["sample"]: r[key] for r in by[base]}
-        return statistics.median(r[key] / b[r["sample"]] for r in by[name] if r[key] and b[r["sample"]])
+        return [r[key] / b[r["sample"]] for r in by[name] if r[key] and b[r["sample"]]]
 
     print(f"{args.width}x{args.height}, reference {args.ref_spp} spp independent depth 8, {len(ks)} samples "
-          f"(seed {args.seed}) [{l0} -> {load()}]")
-    print("variant                               RMSE (median)  lash RMSE   RMSE/base  lash/base  CPU-s/render  CPU/base")
+          f"(seed {args.seed}); CPU-s: median of {args.repeats - 1} timed passes over the first "
+          f"{args.timed_samples} samples [{l0} -> {load()}]")
+    print(f"{'variant':64s} RMSE  lash   RMSE/b lash/b worst/b worst-lash/b  CPU-s  images/min x  "
+          f"samples <= base on both")
     for v in variants:
-        r = by[v["name"]]
-        print(f"{v['name']:36s} {statistics.median(x['rmse'] for x in r):10.3f} "
-              f"{statistics.median(x['rmse_lash'] for x in r if x['rmse_lash'] is not None):11.3f} "
-              f"{ratio(v['name'], 'rmse'):10.3f} {ratio(v['name'], 'rmse_lash'):10.3f} "
-              f"{statistics.median(x['cpu_s'] for x in r):12.2f} {ratio(v['name'], 'cpu_s'):9.3f}")
+        r, n = by[v["name"]], v["name"]
+        both = sum(1 for x, y in zip(ratios(n, "rmse"), ratios(n, "rmse_lash")) if x <= 1.0 and y <= 1.0)
+        print(f"{n:64s} {statistics.median(x['rmse'] for x in r):5.2f} "
+              f"{statistics.median(x['rmse_lash'] for x in r if x['rmse_lash'] is not None):5.2f}  "
+              f"{statistics.median(ratios(n, 'rmse')):6.3f} {statistics.median(ratios(n, 'rmse_lash')):6.3f} "
+              f"{max(ratios(n, 'rmse')):7.3f} {max(ratios(n, 'rmse_lash')):12.3f} {cost[n]:6.2f} "
+              f"{cost[base] / cost[n]:12.2f}  {both}/{len(r)}")
+    for n in sorted({x["label_samples"] for x in lab}):
+        r = [x for x in lab if x["label_samples"] == n]
+        print(f"label pass, {n:3d} rays per lash pixel: CPU-s median {statistics.median(x['cpu_s'] for x in r):.2f}, "
+              f"matte mean abs error vs {max(x['label_samples'] for x in lab)} rays "
+              f"{statistics.median(x['matte_mae'] for x in r):.4f}, instance ids agree on "
+              f"{100 * statistics.median(x['instances_agree'] for x in r):.1f} % of lash pixels")
 
 
 SCALING_CODE = r'''
@@ -430,18 +471,24 @@ def main():
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--ref-spp", type=int, default=1024)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--repeats", type=int, help="scaling: rounds (1); quality: passes over each variant on the "
+                    "timed samples, the first scores, the rest time (3)")
+    ap.add_argument("--timed-samples", type=int, default=2, help="quality: samples whose variants are repeated")
+    ap.add_argument("--label-samples", type=int, nargs="+", default=[4, 9, 16, 64],
+                    help="quality: label-pass rays per lash pixel to time (matte error against the largest)")
+    ap.add_argument("--save", help="quality: folder for the 8-bit images of every variant (.npy)")
     ap.add_argument("--raw", action="store_true", help="quality: also print every measurement")
     ap.add_argument("--width", type=int)
     ap.add_argument("--height", type=int)
     ap.add_argument("--spp", type=int)
     ap.add_argument("--sizes", type=int, nargs="+", default=[50, 500])
     args = ap.parse_args()
-    small = {"memory": (160, 120, 4), "quality": (160, 120, 64), "scaling": (320, 240, 16)}.get(args.what,
+    small = {"memory": (160, 120, 4), "quality": (320, 240, 64), "scaling": (320, 240, 16)}.get(args.what,
                                                                                                (640, 480, 64))
     args.width = args.width or small[0]
     args.height = args.height or small[1]
     args.spp = args.spp or small[2]
+    args.repeats = args.repeats or {"quality": 3}.get(args.what, 1)
     args.k = args.k or {"throughput": 20, "quality": 8, "profile": 4}.get(args.what, 6)
     {"overhead": overhead, "throughput": throughput, "memory": memory, "profile": profile, "quality": quality,
      "scaling": scaling, "sizes": sizes}[args.what](args)

@@ -358,10 +358,31 @@ def _colour_cached(t):
     return tuple(float(x) for x in rgb / float(np.dot(REC709_LUMINANCE, rgb)))
 
 
-def light_dicts(mi, rig_lights, target, *, scale=1.0):
-    """Mitsuba emitters (and emitter shapes) of rig lights."""
+LIGHT_SAMPLING = ("uniform", "power")
+
+
+def light_power(light, target):
+    """A light's share of the illumination at ``target``: radiance times the solid angle it
+    subtends there (a rectangle aimed at the target: area / distance^2, at most 2 pi; the
+    environment: its mean radiance times pi, its cosine-weighted hemisphere)."""
+    if light["type"] == "rectangle":
+        w, h = (float(x) for x in light["size"])
+        d2 = float(np.sum((np.asarray(light.get("target", target), float) - np.asarray(light["position"], float)) ** 2))
+        return float(light["radiance"]) * min(w * h / max(d2, 1e-12), 2.0 * np.pi)
+    return 0.5 * (float(light["top"]) + float(light["bottom"])) * np.pi
+
+
+def light_dicts(mi, rig_lights, target, *, scale=1.0, sampling="uniform"):
+    """Mitsuba emitters (and emitter shapes) of rig lights. ``sampling`` picks how the path
+    tracer chooses the light of each emitter sample: uniform (Mitsuba's default, each light
+    equally often) or power (in proportion to ``light_power``)."""
+    if sampling not in LIGHT_SAMPLING:
+        raise LashgenError(f"light sampling {sampling!r}: not one of {', '.join(LIGHT_SAMPLING)}")
+    powers = [light_power(x, target) for x in rig_lights]
+    mean = max(sum(powers) / max(len(powers), 1), 1e-12)
     out = {}
     for i, light in enumerate(rig_lights):
+        weight = {"sampling_weight": max(powers[i] / mean, 1e-3)} if sampling == "power" else {}
         name = light.get("name", f"light{i}")
         rgb = _colour(light.get("colour_temperature", 6500))
         if light["type"] == "rectangle":
@@ -373,7 +394,7 @@ def light_dicts(mi, rig_lights, target, *, scale=1.0):
             to_world = mi.ScalarTransform4f().look_at(origin=pos.tolist(), target=tgt.tolist(), up=up) \
                 @ mi.ScalarTransform4f().scale([w / 2, h / 2, 1])
             out[f"light_{name}"] = {"type": "rectangle", "to_world": to_world,
-                                    "emitter": {"type": "area", "radiance": {
+                                    "emitter": {"type": "area", **weight, "radiance": {
                                         "type": "rgb", "value": (np.asarray(rgb) * float(light["radiance"]) * scale).tolist()}},
                                     "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0, 0, 0]}}}
         else:  # environment: vertical gradient from bottom to top radiance
@@ -382,7 +403,7 @@ def light_dicts(mi, rig_lights, target, *, scale=1.0):
             rad = (float(light["bottom"]) + (float(light["top"]) - float(light["bottom"])) * t) * np.asarray(rgb) * scale
             env = np.broadcast_to(rad, (hgt, wid, 3)).astype(np.float32)
             # Mitsuba envmaps are +y up in their local frame already
-            out[f"env_{name}"] = {"type": "envmap", "bitmap": mi.Bitmap(np.ascontiguousarray(env))}
+            out[f"env_{name}"] = {"type": "envmap", **weight, "bitmap": mi.Bitmap(np.ascontiguousarray(env))}
     return out
 
 
@@ -401,7 +422,8 @@ def sensor_dict(mi, camera, *, spp, sampler="independent", seed=0):
 
 def build_scene(mi, eye, lashes, cameras, lights, look, *, spp=64, max_depth=8, light_scale=1.0,
                 include_eye=True, include_lashes=True, hide_emitters=False, target=None, workdir=None,
-                stand_in_eye=None, sentinel_at=None, sampler="independent", rr_depth=5, eye_shapes=None):
+                stand_in_eye=None, sentinel_at=None, sampler="independent", rr_depth=5, eye_shapes=None,
+                light_sampling="uniform"):
     """Build the Mitsuba scene. Returns (scene, SceneInfo).
 
     eye : EyeRegion, rendered with its textured materials (may be None with stand_in_eye or
@@ -417,6 +439,7 @@ def build_scene(mi, eye, lashes, cameras, lights, look, *, spp=64, max_depth=8, 
         the eyeball's centre, inside the opaque globe
     sampler, rr_depth : the sensors' sampler (independent, stratified, multijitter, orthogonal,
         ldsampler) and the path depth where Russian roulette starts
+    light_sampling : uniform or power (how emitter samples pick a light, see ``light_dicts``)
     workdir : folder for the curve file (kept); default a temporary folder removed once the
         scene is loaded
     eye_shapes : the eye's shapes already loaded by ``load_eye_shapes`` (for a caller that
@@ -435,7 +458,7 @@ def build_scene(mi, eye, lashes, cameras, lights, look, *, spp=64, max_depth=8, 
                                                  "rr_depth": int(rr_depth), "hide_emitters": bool(hide_emitters)}}
         for i, cam in enumerate(cameras):
             scene[f"sensor_{i:02d}"] = sensor_dict(mi, cam, spp=spp, sampler=sampler)
-        scene.update(light_dicts(mi, lights, target, scale=light_scale))
+        scene.update(light_dicts(mi, lights, target, scale=light_scale, sampling=light_sampling))
         info = SceneInfo(tmpdir=workdir or "")
         if stand_in_eye is not None:
             scene["eye"] = {"type": "obj", "filename": str(stand_in_eye),

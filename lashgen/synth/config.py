@@ -26,6 +26,8 @@ from lashgen.fileio import read_json
 from lashgen.model.params import LASH_MODELS
 
 SAMPLERS = ("independent", "stratified", "multijitter", "orthogonal", "ldsampler")
+LIGHT_SAMPLING = ("uniform", "power")  # lashgen.render.scene.LIGHT_SAMPLING
+DENOISE_MODES = ("off", "color", "guided")  # lashgen.render.denoise.DENOISE_MODES
 # key -> (default, (min allowed, max allowed), unit / meaning). A list default is a range.
 SPEC = {
     "image": {
@@ -36,6 +38,9 @@ SPEC = {
         "max_depth": (8, (2, 64), "path length"),
         "rr_depth": (5, (1, 64), "path depth at which Russian roulette starts"),
         "sampler": ("independent", None, "RGB sampler: " + ", ".join(SAMPLERS)),
+        "light_sampling": ("uniform", None, "how emitter samples pick a light: " + ", ".join(LIGHT_SAMPLING)),
+        "denoise": ("off", None, "Open Image Denoise of the linear render (the [denoise] extra): "
+                    + ", ".join(DENOISE_MODES)),
         "exr": (False, None, "also write the linear RGB as EXR"),
     },
     "camera": {
@@ -140,6 +145,16 @@ def validate(cfg, *, source="config"):
             out[sec][k] = _check(v, default, bounds, f"{source}: {sec}.{k}")
     if out["image"]["sampler"] not in SAMPLERS:
         raise LashgenError(f"{source}: image.sampler: {out['image']['sampler']!r} is not one of {', '.join(SAMPLERS)}")
+    for key, allowed in (("light_sampling", LIGHT_SAMPLING), ("denoise", DENOISE_MODES)):
+        if out["image"][key] not in allowed:
+            raise LashgenError(f"{source}: image.{key}: {out['image'][key]!r} is not one of {', '.join(allowed)}")
+    if out["image"]["denoise"] != "off":
+        from lashgen.render.denoise import require_oidn
+
+        try:
+            require_oidn()
+        except LashgenError as e:
+            raise LashgenError(f"{source}: {e}") from None
     look = out["look"]
     if look["lash_model"] not in LASH_MODELS:
         raise LashgenError(f"{source}: look.lash_model: {look['lash_model']!r} is not {' or '.join(LASH_MODELS)}")

@@ -189,6 +189,7 @@ def encode_sample(spec, config, *, scratch, timings=None, eye=None, flat=False):
     from lashgen.model.params import LashSetParams
     from lashgen.render.backend import mitsuba
     from lashgen.image import add_sensor_noise, auto_exposure, encode_exr, encode_png, to_png8
+    from lashgen.render.denoise import render_rgb
     from lashgen.render.labels import label_pass, point_visibility
     from lashgen.render.scene import Look, build_scene, LASH_SAMPLES
 
@@ -211,9 +212,10 @@ def encode_sample(spec, config, *, scratch, timings=None, eye=None, flat=False):
     Path(scratch).mkdir(parents=True, exist_ok=True)
     scene, info = build_scene(mi, eye, lashes, [cam], spec.lights, look, spp=img["spp"], max_depth=img["max_depth"],
                               rr_depth=img["rr_depth"], sampler=img["sampler"], light_scale=spec.light_scale,
-                              target=spec.light_target, workdir=str(scratch))
+                              target=spec.light_target, workdir=str(scratch), light_sampling=img["light_sampling"])
     lap("scene")
-    linear = np.asarray(mi.render(scene, spp=img["spp"], seed=spec.render_seed), dtype=np.float32)
+    linear = render_rgb(mi, scene, spp=img["spp"], seed=spec.render_seed, denoise_mode=img["denoise"],
+                        max_depth=img["max_depth"], rr_depth=img["rr_depth"])
     lap("render")
     labels = label_pass(mi, scene, info, cam, subsamples=img["label_samples"], seed=spec.render_seed)
     lap("labels")

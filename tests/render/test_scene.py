@@ -163,3 +163,25 @@ def test_two_builds_of_one_scene_have_identical_normals(mi, eye, studio):
     normals = [{k: np.asarray(v).tobytes() for k, v in mi.traverse(s).items() if k.endswith("vertex_normals")}
                for s in built]
     assert normals[0] and normals[0] == normals[1]
+
+
+def test_power_light_sampling_picks_lights_by_their_share_and_keeps_the_image(mi, eye, lashes, studio, small_scene):
+    from lashgen.render.scene import light_power
+
+    uniform = light_dicts(mi, studio.lights, studio.target)
+    power = light_dicts(mi, studio.lights, studio.target, sampling="power")
+    assert all("sampling_weight" not in d.get("emitter", d) for d in uniform.values())
+    shares = np.array([light_power(x, studio.target) for x in studio.lights])
+    weights = np.array([d.get("emitter", d)["sampling_weight"] for d in power.values()])
+    assert np.allclose(weights / weights.sum(), shares / shares.sum())
+    assert shares[0] == max(shares)  # the key light
+    with pytest.raises(LashgenError, match="light sampling 'best': not one of uniform, power"):
+        light_dicts(mi, studio.lights, studio.target, sampling="best")
+    # the same expected image: only the noise changes
+    cam = small_scene[2]
+    means = []
+    for sampling in ("uniform", "power"):
+        scene, _ = build_scene(mi, eye, lashes, [cam], studio.lights, Look(), spp=8, target=studio.target,
+                               light_sampling=sampling)
+        means.append(np.asarray(mi.render(scene, spp=16, seed=2)).mean(axis=(0, 1)))
+    assert np.allclose(means[0], means[1], rtol=0.02), means

@@ -48,6 +48,8 @@ def test_partial_config_overrides_only_its_keys(tmp_path):
     ({"image": {"width": 64.5}}, r"image.width: 64.5 must be a whole number"),
     ({"image": {"exr": 1}}, r"image.exr: 1 must be true or false"),
     ({"look": {"lash_model": "fur"}}, r"look.lash_model: 'fur' is not hair or diffuse"),
+    ({"image": {"denoise": "yes"}}, r"c.json: image.denoise: 'yes' is not one of off, color, guided"),
+    ({"image": {"light_sampling": "mis"}}, r"c.json: image.light_sampling: 'mis' is not one of uniform, power"),
     ({"look": {"iris": {"purple": 1}}}, r"look.iris: must map colours"),
     ({"eye": {"open": 0.9, "half_closed": 0.5}}, r"eye.open \+ eye.half_closed: must not exceed 1"),
     ({"eye": {"open_aperture": [0.5, 1.2]}}, r"eye.open_aperture: \[0.5, 1.2\] is outside the allowed range \[0, 1\]"),
@@ -59,3 +61,18 @@ def test_bad_configs_name_file_key_and_range(tmp_path, cfg, message):
     p.write_text(json.dumps(cfg))
     with pytest.raises(LashgenError, match=message):
         load_config(p)
+
+
+def test_render_options_match_the_renderer_and_a_denoiser_needs_its_package(monkeypatch):
+    import sys
+
+    from lashgen.render.denoise import DENOISE_MODES
+    from lashgen.render.scene import LIGHT_SAMPLING
+    from lashgen.synth import config
+
+    assert config.DENOISE_MODES == DENOISE_MODES and config.LIGHT_SAMPLING == LIGHT_SAMPLING
+    cfg = validate({"image": {"light_sampling": "power", "denoise": "off"}})
+    assert cfg["image"]["light_sampling"] == "power"
+    monkeypatch.setitem(sys.modules, "pyoidn", None)
+    with pytest.raises(LashgenError, match=r"^run.json: image.denoise needs Open Image Denoise: pip install"):
+        validate({"image": {"denoise": "guided"}}, source="run.json")
