@@ -257,6 +257,14 @@ def render(scenes, cam, v, seed):  # CPU-seconds of the whole process: the rende
 def to8(img, scale):
     return srgb_encode(np.clip(img * scale, 0, 1)) * 255.0
 
+def highpass(x):  # detail finer than ~2 px: the image minus its Gaussian blur (sigma 1 px)
+    import cv2
+    return x - cv2.GaussianBlur(x.astype(np.float32), (0, 0), 1.0)
+
+def detail(hv, hr, m):  # the share of the reference's fine detail a variant keeps: its noise (independent of
+    # the reference's) averages out, a blur (a denoiser's smear) lowers it; ~1 x the baseline = nothing lost
+    return float((hv[m] * hr[m]).sum() / (hr[m] * hr[m]).sum())
+
 ref_v = {"sampler": "independent", "spp": a["ref_spp"], "max_depth": 8, "rr_depth": 5}
 for i in range(a["k"]):
     s = draw_spec(cfg, a["seed"], i)
@@ -266,7 +274,13 @@ for i in range(a["k"]):
     scenes = {"uniform": scenes["uniform"][0]}
     if any(v.get("lights") == "power" for v in a["variants"]):
         scenes["power"] = scene_of(s, "power")[0]
-    ref, ref_cpu, _, _ = render(scenes, cam, ref_v, 12345 + i)
+    cached = f"{a['ref_cache']}/ref_{a['width']}x{a['height']}_{a['ref_spp']}_{a['seed']}_{i}.npy" if a.get("ref_cache") else None
+    try:  # a reference of the same sample (the scene is bit-identical between builds) from an earlier run
+        ref, ref_cpu = np.load(cached), float("nan")
+    except (TypeError, OSError):
+        ref, ref_cpu, _, _ = render(scenes, cam, ref_v, 12345 + i)
+        if cached:
+            np.save(cached, ref)
     labels = {}
     for n in a["label_samples"]:  # the label pass's rays: CPU-seconds, matte error vs the most rays
         c = time.process_time()
@@ -280,16 +294,22 @@ for i in range(a["k"]):
     lash = labels[16][0].alpha > 0.1 if 16 in labels else top > 0.1
     scale = auto_exposure(ref)
     r8 = to8(ref, scale)
+    hr = highpass(r8)
+    whole = np.ones(lash.shape, bool)
     # fixed order, repeated on the first samples: pass 0 scores (and on sample 0 compiles), later passes time
     for rep in range(a["repeats"] if i < a["timed_samples"] else 1):
         for v in a["variants"]:
             img, cpu, wall, spp = render(scenes, cam, v, s.render_seed)
-            d = (to8(img, scale) - r8) ** 2
+            v8 = to8(img, scale)
+            d = (v8 - r8) ** 2
+            hv = highpass(v8) if rep == 0 else None
             if rep == 0:
                 np.save(f"{a['save']}/s{i}_{v['name'].replace(' ', '_').replace(',', '')}.npy", to8(img, scale).astype(np.uint8)) if a.get("save") else None
             print(json.dumps({"sample": i, "rep": rep, "variant": v["name"], "spp": spp, "rmse": float(np.sqrt(d.mean())),
                               "rmse_lash": float(np.sqrt(d[lash].mean())) if lash.any() else None,
-                              "lash_px": int(lash.sum()), "cpu_s": cpu, "wall_s": wall, "ref_cpu_s": ref_cpu}), flush=True)
+                              "lash_px": int(lash.sum()), "cpu_s": cpu, "wall_s": wall, "ref_cpu_s": ref_cpu,
+                              "detail": detail(hv, hr, whole) if rep == 0 else None,
+                              "detail_lash": detail(hv, hr, lash) if rep == 0 and lash.any() else None}), flush=True)
     if a.get("save"):
         np.save(f"{a['save']}/s{i}_ref.npy", r8.astype(np.uint8)); np.save(f"{a['save']}/s{i}_lash.npy", lash)
 """
@@ -300,17 +320,20 @@ for i in range(a["k"]):
 # of two (ldsampler)
 VARIANTS = [("independent", 64, 8, 5, "uniform", "off"),
             ("multijitter", 49, 8, 5, "uniform", "off"), ("multijitter", 36, 8, 5, "uniform", "off"),
-            ("multijitter", 25, 8, 5, "uniform", "off"), ("ldsampler", 64, 8, 5, "uniform", "off"),
             ("independent", 64, 8, 5, "power", "off"), ("multijitter", 49, 8, 5, "power", "off"),
-            ("independent", 64, 8, 5, "uniform", "guided"), ("independent", 16, 8, 5, "uniform", "guided"),
-            ("multijitter", 25, 8, 5, "uniform", "guided"), ("multijitter", 16, 8, 5, "uniform", "guided"),
-            ("multijitter", 16, 8, 5, "uniform", "color"), ("multijitter", 9, 8, 5, "uniform", "guided"),
-            ("multijitter", 4, 8, 5, "uniform", "guided")]
+            ("multijitter", 36, 8, 5, "power", "off"), ("multijitter", 25, 8, 5, "power", "off"),
+            ("multijitter", 16, 8, 5, "power", "off"),
+            ("multijitter", 16, 8, 5, "uniform", "guided"), ("multijitter", 25, 8, 5, "power", "guided"),
+            ("multijitter", 16, 8, 5, "power", "guided"), ("multijitter", 16, 8, 5, "power", "color"),
+            ("multijitter", 9, 8, 5, "power", "guided"), ("multijitter", 4, 8, 5, "power", "guided")]
 
 
 def quality(args):
+    chosen = VARIANTS
+    if args.variants:  # SAMPLER:SPP:LIGHTS:DENOISE (depth 8, rr 5); the first is the baseline
+        chosen = [(x.split(":")[0], int(x.split(":")[1]), 8, 5, *x.split(":")[2:4]) for x in args.variants]
     variants = [{"name": f"{s} {n} spp, depth {d}, rr {r}, lights {li}, denoise {dn}", "sampler": s, "spp": n,
-                 "max_depth": d, "rr_depth": r, "lights": li, "denoise": dn} for s, n, d, r, li, dn in VARIANTS]
+                 "max_depth": d, "rr_depth": r, "lights": li, "denoise": dn} for s, n, d, r, li, dn in chosen]
     l0 = load()
     p = subprocess.Popen([sys.executable, "-c", QUALITY_CODE, json.dumps({**vars(args), "variants": variants})],
                          stdout=subprocess.PIPE, text=True)
@@ -338,7 +361,7 @@ def quality(args):
           f"(seed {args.seed}); CPU-s: median of {args.repeats - 1} timed passes over the first "
           f"{args.timed_samples} samples [{l0} -> {load()}]")
     print(f"{'variant':64s} RMSE  lash   RMSE/b lash/b worst/b worst-lash/b  CPU-s  images/min x  "
-          f"samples <= base on both")
+          f"samples <= base on both  detail/b lash detail/b (worst)")
     for v in variants:
         r, n = by[v["name"]], v["name"]
         both = sum(1 for x, y in zip(ratios(n, "rmse"), ratios(n, "rmse_lash")) if x <= 1.0 and y <= 1.0)
@@ -346,7 +369,9 @@ def quality(args):
               f"{statistics.median(x['rmse_lash'] for x in r if x['rmse_lash'] is not None):5.2f}  "
               f"{statistics.median(ratios(n, 'rmse')):6.3f} {statistics.median(ratios(n, 'rmse_lash')):6.3f} "
               f"{max(ratios(n, 'rmse')):7.3f} {max(ratios(n, 'rmse_lash')):12.3f} {cost[n]:6.2f} "
-              f"{cost[base] / cost[n]:12.2f}  {both}/{len(r)}")
+              f"{cost[base] / cost[n]:12.2f}  {both}/{len(r)}" + (
+                  f"  {statistics.median(ratios(n, 'detail')):.3f} {statistics.median(ratios(n, 'detail_lash')):.3f} "
+                  f"({min(ratios(n, 'detail_lash')):.3f})" if r and r[0].get("detail") is not None else ""))
     for n in sorted({x["label_samples"] for x in lab}):
         r = [x for x in lab if x["label_samples"] == n]
         print(f"label pass, {n:3d} rays per lash pixel: CPU-s median {statistics.median(x['cpu_s'] for x in r):.2f}, "
@@ -477,6 +502,9 @@ def main():
     ap.add_argument("--label-samples", type=int, nargs="+", default=[4, 9, 16, 64],
                     help="quality: label-pass rays per lash pixel to time (matte error against the largest)")
     ap.add_argument("--save", help="quality: folder for the 8-bit images of every variant (.npy)")
+    ap.add_argument("--variants", nargs="+", help="quality: SAMPLER:SPP:LIGHTS:DENOISE each (the first is the "
+                    "baseline), e.g. independent:64:uniform:off multijitter:25:power:off")
+    ap.add_argument("--ref-cache", help="quality: folder of reference renders, reused by a later run (.npy)")
     ap.add_argument("--raw", action="store_true", help="quality: also print every measurement")
     ap.add_argument("--width", type=int)
     ap.add_argument("--height", type=int)
