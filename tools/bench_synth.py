@@ -19,7 +19,7 @@ shared machine, prefer the load-independent figures (RMSE at a given spp, CPU-se
 7. sizes: each file of a dataset re-encoded at other PNG levels, EXR compressions, half
    floats, gzip (the measurements behind the output encodings);
 
-    python tools/bench_synth.py overhead [--k 6] [--width 640 --height 480 --spp 64]
+    python tools/bench_synth.py overhead [--k 6] [--width 640 --height 480 --spp 42]
     python tools/bench_synth.py throughput [--k 20] [--workers 1 2]
     python tools/bench_synth.py memory [--sizes 50 500]
     python tools/bench_synth.py profile [--k 4]
@@ -82,7 +82,8 @@ for n, i in enumerate([0] + {list(indices)}):
     eye = build_eye_region(Morphology.from_dict(s.morphology))
     lashes = sample_lashes(LashSetParams.from_dict(s.params), eye, s.lash_seed)
     scene, _ = build_scene(mi, eye, lashes, [Camera.from_dict(s.camera)], s.lights, Look(**s.look), spp={args.spp},
-                           light_scale=s.light_scale, target=s.light_target)
+                           light_scale=s.light_scale, target=s.light_target, sampler=cfg['image']['sampler'],
+                           light_sampling=cfg['image']['light_sampling'])
     t = time.perf_counter(); np.asarray(mi.render(scene, spp={args.spp}, seed=s.render_seed)); dt = time.perf_counter() - t
     if n: out.append(dt)
 print(json.dumps(out))
@@ -511,8 +512,11 @@ def main():
     ap.add_argument("--spp", type=int)
     ap.add_argument("--sizes", type=int, nargs="+", default=[50, 500])
     args = ap.parse_args()
-    small = {"memory": (160, 120, 4), "quality": (320, 240, 64), "scaling": (320, 240, 16)}.get(args.what,
-                                                                                               (640, 480, 64))
+    from lashgen.synth.config import defaults
+
+    img = defaults()["image"]
+    small = {"memory": (160, 120, 4), "quality": (320, 240, 64), "scaling": (320, 240, 16)}.get(
+        args.what, (img["width"], img["height"], img["spp"]))
     args.width = args.width or small[0]
     args.height = args.height or small[1]
     args.spp = args.spp or small[2]

@@ -28,17 +28,25 @@ from lashgen.model.params import LASH_MODELS
 SAMPLERS = ("independent", "stratified", "multijitter", "orthogonal", "ldsampler")
 LIGHT_SAMPLING = ("uniform", "power")  # lashgen.render.scene.LIGHT_SAMPLING
 DENOISE_MODES = ("off", "color", "guided")  # lashgen.render.denoise.DENOISE_MODES
+# The render defaults, multijitter at 42 spp with power light sampling, were chosen by
+# equal-quality measurement (docs/performance.md, "Equal-quality throughput": 320x240, 8
+# samples, RMSE against a 1024-spp reference): lower RMSE than the former independent 64 spp
+# with uniform light sampling on all 8 samples, over the image (0.66x at the median, worst
+# 0.80x) and over the lash pixels (0.79x, worst 0.95x), fine detail kept (1.00x), for 1.38x
+# fewer CPU-seconds of path tracing. The denoiser (image.denoise) lowers the RMSE further at
+# 16 spp but keeps only half of the lashes' fine detail, so it stays off by default.
+SPP_DEFAULT = 42
 # key -> (default, (min allowed, max allowed), unit / meaning). A list default is a range.
 SPEC = {
     "image": {
         "width": (640, (16, 8192), "pixels"),
         "height": (480, (16, 8192), "pixels"),
-        "spp": (64, (1, 65536), "samples per pixel of the RGB render"),
+        "spp": (SPP_DEFAULT, (1, 65536), "samples per pixel of the RGB render"),
         "label_samples": (16, (1, 1024), "rays per pixel of the label pass (matte resolution)"),
         "max_depth": (8, (2, 64), "path length"),
         "rr_depth": (5, (1, 64), "path depth at which Russian roulette starts"),
-        "sampler": ("independent", None, "RGB sampler: " + ", ".join(SAMPLERS)),
-        "light_sampling": ("uniform", None, "how emitter samples pick a light: " + ", ".join(LIGHT_SAMPLING)),
+        "sampler": ("multijitter", None, "RGB sampler: " + ", ".join(SAMPLERS)),
+        "light_sampling": ("power", None, "how emitter samples pick a light: " + ", ".join(LIGHT_SAMPLING)),
         "denoise": ("off", None, "Open Image Denoise of the linear render (the [denoise] extra): "
                     + ", ".join(DENOISE_MODES)),
         "exr": (False, None, "also write the linear RGB as EXR"),
