@@ -10,6 +10,8 @@ Light dicts (as rig files and synth specs hold them):
     {"type": "procedural_environment", "seed", "strength", "colour_temperature", "windows", "lamps"}
 """
 
+import functools
+
 import numpy as np
 
 from lashgen.render import textures
@@ -40,11 +42,13 @@ def ring_mesh(centre, target, radius, width, segments=RING_SEGMENTS):
     return verts, faces
 
 
-def ring_light(mi, light, rgb):
-    """A ring emitter (mi.Mesh with an area emitter of radiance ``rgb``)."""
+def ring_light(mi, light, rgb, *, emitter_extra=None):
+    """A ring emitter (mi.Mesh with an area emitter of radiance ``rgb``; ``emitter_extra``:
+    more emitter properties, e.g. its sampling_weight)."""
     verts, faces = ring_mesh(light["position"], light["target"], float(light["radius"]), float(light["width"]))
     props = mi.Properties()
-    props["emitter"] = mi.load_dict({"type": "area", "radiance": {"type": "rgb", "value": [float(x) for x in rgb]}})
+    props["emitter"] = mi.load_dict({"type": "area", **(emitter_extra or {}),
+                                     "radiance": {"type": "rgb", "value": [float(x) for x in rgb]}})
     props["bsdf"] = mi.load_dict({"type": "diffuse", "reflectance": {"type": "rgb", "value": [0.0] * 3}})
     m = mi.Mesh("ring_light", len(verts), len(faces), props=props)
     params = mi.traverse(m)
@@ -59,6 +63,16 @@ def environment_pixels(light):
     rng = stream(int(light["seed"]), "render.environment")
     return textures.environment_map(rng, size=ENV_SIZE, windows=int(light.get("windows", 2)),
                                     lamps=int(light.get("lamps", 3)))
+
+
+@functools.lru_cache(maxsize=8)
+def _environment_mean(seed, windows, lamps):
+    return float(environment_pixels({"seed": seed, "windows": windows, "lamps": lamps}).mean())
+
+
+def environment_mean(light):
+    """Mean radiance of a procedural environment's white-light HDR (before its strength)."""
+    return _environment_mean(int(light["seed"]), int(light.get("windows", 2)), int(light.get("lamps", 3)))
 
 
 def procedural_environment(mi, light, rgb):

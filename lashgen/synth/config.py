@@ -48,16 +48,29 @@ from lashgen.model.params import LASH_MODELS
 
 SAMPLERS = ("independent", "stratified", "multijitter", "orthogonal", "ldsampler")
 LIGHT_KINDS = ("rig", "environment", "window", "ring")
+LIGHT_SAMPLING = ("uniform", "power")  # lashgen.render.scene.LIGHT_SAMPLING
+DENOISE_MODES = ("off", "color", "guided")  # lashgen.render.denoise.DENOISE_MODES
+# The render defaults, multijitter at 42 spp with power light sampling, were chosen by
+# equal-quality measurement (docs/performance.md, "Equal-quality throughput": 320x240, 8
+# samples, RMSE against a 1024-spp reference): lower RMSE than the former independent 64 spp
+# with uniform light sampling on all 8 samples, over the image (0.66x at the median, worst
+# 0.80x) and over the lash pixels (0.79x, worst 0.95x), fine detail kept (1.00x), for 1.38x
+# fewer CPU-seconds of path tracing. The denoiser (image.denoise) lowers the RMSE further at
+# 16 spp but keeps only half of the lashes' fine detail, so it stays off by default.
+SPP_DEFAULT = 42
 # key -> (default, (min allowed, max allowed), unit / meaning). A list default is a range.
 SPEC = {
     "image": {
         "width": (640, (16, 8192), "pixels"),
         "height": (480, (16, 8192), "pixels"),
-        "spp": (64, (1, 65536), "samples per pixel of the RGB render"),
+        "spp": (SPP_DEFAULT, (1, 65536), "samples per pixel of the RGB render"),
         "label_samples": (16, (1, 1024), "rays per pixel of the label pass (matte resolution)"),
         "max_depth": (8, (2, 64), "path length"),
         "rr_depth": (5, (1, 64), "path depth at which Russian roulette starts"),
-        "sampler": ("independent", None, "RGB sampler: " + ", ".join(SAMPLERS)),
+        "sampler": ("multijitter", None, "RGB sampler: " + ", ".join(SAMPLERS)),
+        "light_sampling": ("power", None, "how emitter samples pick a light: " + ", ".join(LIGHT_SAMPLING)),
+        "denoise": ("off", None, "Open Image Denoise of the linear render (the [denoise] extra): "
+                    + ", ".join(DENOISE_MODES)),
         "exr": (False, None, "also write the linear RGB as EXR"),
     },
     "camera": {
@@ -200,6 +213,16 @@ def validate(cfg, *, source="config"):
             out[sec][k] = _check(v, default, bounds, f"{source}: {sec}.{k}")
     if out["image"]["sampler"] not in SAMPLERS:
         raise LashgenError(f"{source}: image.sampler: {out['image']['sampler']!r} is not one of {', '.join(SAMPLERS)}")
+    for key, allowed in (("light_sampling", LIGHT_SAMPLING), ("denoise", DENOISE_MODES)):
+        if out["image"][key] not in allowed:
+            raise LashgenError(f"{source}: image.{key}: {out['image'][key]!r} is not one of {', '.join(allowed)}")
+    if out["image"]["denoise"] != "off":
+        from lashgen.render.denoise import require_oidn
+
+        try:
+            require_oidn()
+        except LashgenError as e:
+            raise LashgenError(f"{source}: {e}") from None
     look = out["look"]
     if look["lash_model"] not in LASH_MODELS:
         raise LashgenError(f"{source}: look.lash_model: {look['lash_model']!r} is not {' or '.join(LASH_MODELS)}")

@@ -57,3 +57,21 @@ def test_curves_over_a_stand_in_eye(mi, tmp_path, monkeypatch):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith("lashgen-")]  # curve folder removed
     with pytest.raises(LashgenError, match="need sentinel_at"):
         build_scene(mi, None, curves, [cam], env, look, include_eye=False, stand_in_eye=obj)
+
+
+@pytest.mark.parametrize("kind", ["ring", "procedural_environment"])
+def test_power_light_sampling_weighs_every_light_kind_synth_draws(mi, kind):
+    """synth's ring and procedural-interior lights get a sampling weight from their power
+    (a ring: radiance x annulus area / distance^2; the interior: its mean radiance x pi)."""
+    from lashgen.render.scene import light_dicts, light_power
+
+    ring = {"name": "ring", "type": "ring", "position": [0, 0, 200], "target": [0, 0, 0], "radius": 150,
+            "width": 20, "radiance": 4.0, "colour_temperature": 5600}
+    env = {"name": "interior", "type": "procedural_environment", "seed": 3, "strength": 2.0,
+           "colour_temperature": 6500}
+    room = {"name": "room", "type": "environment", "top": 0.05, "bottom": 0.02, "colour_temperature": 6500}
+    lights = [ring, room] if kind == "ring" else [env]
+    assert light_power(ring, [0, 0, 0]) == pytest.approx(4.0 * 2 * np.pi * 150 * 20 / 200 ** 2)
+    assert light_power(env, [0, 0, 0]) > 0
+    scene = mi.load_dict({"type": "scene", **light_dicts(mi, lights, [0, 0, 0], sampling="power")})
+    assert len(scene.emitters()) == len(lights)
