@@ -260,8 +260,11 @@ def vertex_normals(vertices, faces):
 
 # Lid margin: the skin's tone pulled a third of the way towards the pink of the moist mucosa at the
 # posterior edge (MARGIN_MUCOSA, linear RGB), a little glossier than the skin (set by hand
-# against photographs of lid margins: redder and shinier than the lid skin, no measured source)
-MARGIN_MUCOSA, MARGIN_MIX = (0.50, 0.19, 0.17), 0.35
+# against photographs of lid margins: redder and shinier than the lid skin, no measured source;
+# a mix of 0.35 read as a saturated pink outline round the eye in 640x480 samples, 0.2 as a
+# margin a little redder than its skin)
+MARGIN_MUCOSA, MARGIN_MIX = (0.50, 0.19, 0.17), 0.2
+MARGIN_SKIN_TINT = (1.03, 0.9, 0.9)  # the skin's own tone, a little redder, under the mucosa
 MARGIN_ROUGHNESS, MARGIN_CLEARCOAT = 0.35, 0.5
 
 
@@ -270,7 +273,7 @@ def lid_margin_blend(skin, look):
     mesh's per-vertex ``margin`` weight (1 on the margin strip, 0 a few tenths of a mm
     in front of it)."""
     tone = np.asarray(look.skin_tone, dtype=np.float64)
-    colour = (1 - MARGIN_MIX) * tone * np.array([1.05, 0.85, 0.85]) + MARGIN_MIX * np.asarray(MARGIN_MUCOSA)
+    colour = (1 - MARGIN_MIX) * tone * np.asarray(MARGIN_SKIN_TINT) + MARGIN_MIX * np.asarray(MARGIN_MUCOSA)
     margin = {"type": "principled", "base_color": {"type": "rgb", "value": np.clip(colour, 0, 1).tolist()},
               "roughness": MARGIN_ROUGHNESS, "specular": 0.5, "clearcoat": MARGIN_CLEARCOAT, "clearcoat_gloss": 0.8}
     return {"type": "blendbsdf", "weight": {"type": "mesh_attribute", "name": "vertex_margin"},
