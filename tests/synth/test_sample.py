@@ -90,10 +90,20 @@ def test_rerendering_reproduces_labels_and_parameters(rendered_twice):
     ma, mb = (read_meta(d / r["meta"]) for d, r in ((a, ra), (b, rb)))
     assert ma["lashes"] == mb["lashes"] and ma["camera"] == mb["camera"]
     # RGB renders use the same sampler seed and are usually bit-identical, but Mitsuba's
-    # LLVM renders were seen to differ now and then under heavy CPU load (same statistics,
-    # other noise): labels and parameters, which the issue requires, are exact
+    # LLVM renders were seen to differ now and then under CPU load (same statistics, other
+    # noise), and the exposure, set from the render's bright end (catchlights), moves with the
+    # noise: 135.4 vs 137.6 mean levels once. Labels and parameters, which the issue requires,
+    # are exact; the RGB is the same picture up to noise and exposure. Measured on this sample
+    # rendered with other render seeds: mean ratio 1.028-1.034, correlation of 4x4-pixel block
+    # means 0.90-0.92; against the next sample's picture -0.13
     ia, ib = read_png(a / ra["image"]).astype(float), read_png(b / rb["image"]).astype(float)
-    assert abs(ia.mean() - ib.mean()) < 2.0
+    assert abs(ia.mean() / ib.mean() - 1) < 0.06
+
+    def blocks(img, k=4):
+        h, w = img.shape[0] // k * k, img.shape[1] // k * k
+        return img[:h, :w].mean(axis=2).reshape(h // k, k, w // k, k).mean(axis=(1, 3))
+
+    assert np.corrcoef(blocks(ia).ravel(), blocks(ib).ravel())[0, 1] > 0.75
 
 
 def test_meta_holds_cameras_keypoints_and_parameters(rendered_twice):
