@@ -105,16 +105,18 @@ def check_masks(capture, views, masks):
             read_mask_png(Path(masks) / f"{view.name}.png", view.camera)
 
 
-def probability_maps(capture, views, masks, *, anchors, settings, progress=None):
+def probability_maps(capture, views, masks, *, anchors, settings, progress=None, checked=False):
     """Per view a :class:`ViewMaps` with its probability map (stage 1) and orientation
     map (stage 2) on its region of interest. ``views`` are loaded Views (photos needed
-    only for ``builtin``). Returns (maps, source used)."""
+    only for ``builtin``); ``checked``: the masks were already checked with ``check_masks``
+    (each external map is then read once). Returns (maps, source used)."""
     s = settings
     if masks not in MASK_SOURCES:
         mdir = Path(masks)
         if not mdir.is_dir():
             raise LashgenError(f"{mdir}: --masks must be builtin, truth or a folder of <view>.png maps")
-    check_masks(capture, views, masks)
+    if not checked:  # the pipeline checks them before loading any photo
+        check_masks(capture, views, masks)
     seg = segmenter() if masks == "builtin" else None
     source = masks if masks in MASK_SOURCES else f"folder {masks}"
     if masks == "builtin":

@@ -103,7 +103,8 @@ def run_reconstruction(capture_dir, *, masks="builtin", views=None, settings=Non
     prog.start("maps")
     need = masks == "builtin" if need_photos is None else need_photos
     loaded = [cap.load_view(v, repeats=False) if need else v for v in selected]
-    vmaps, source = maps_mod.probability_maps(cap, loaded, masks, anchors=anchors, settings=s, progress=prog)
+    vmaps, source = maps_mod.probability_maps(cap, loaded, masks, anchors=anchors, settings=s, progress=prog,
+                                              checked=True)
     report["masks"] = source
     report["stages"]["maps"] = {"seconds": prog.done(), "cpu_seconds": prog.cpu,
                                 "roi_pixels": int(sum(m.prob.size for m in vmaps)),
