@@ -58,21 +58,22 @@ def ring_light(mi, light, rgb, *, emitter_extra=None):
     return m
 
 
+@functools.lru_cache(maxsize=4)
+def _environment_map(seed, windows, lamps):
+    env = textures.environment_map(stream(seed, "render.environment"), size=ENV_SIZE, windows=windows, lamps=lamps)
+    env.setflags(write=False)  # shared by every caller of this process
+    return env
+
+
 def environment_pixels(light):
-    """The procedural environment's HDR (ENV_SIZE, 3), white light, of a light dict."""
-    rng = stream(int(light["seed"]), "render.environment")
-    return textures.environment_map(rng, size=ENV_SIZE, windows=int(light.get("windows", 2)),
-                                    lamps=int(light.get("lamps", 3)))
-
-
-@functools.lru_cache(maxsize=8)
-def _environment_mean(seed, windows, lamps):
-    return float(environment_pixels({"seed": seed, "windows": windows, "lamps": lamps}).mean())
+    """The procedural environment's HDR (ENV_SIZE, 3), white light, of a light dict (made once
+    per process and environment: power light sampling reads its mean, the envmap its pixels)."""
+    return _environment_map(int(light["seed"]), int(light.get("windows", 2)), int(light.get("lamps", 3)))
 
 
 def environment_mean(light):
     """Mean radiance of a procedural environment's white-light HDR (before its strength)."""
-    return _environment_mean(int(light["seed"]), int(light.get("windows", 2)), int(light.get("lamps", 3)))
+    return float(environment_pixels(light).mean())
 
 
 def procedural_environment(mi, light, rgb):

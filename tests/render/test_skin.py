@@ -115,8 +115,11 @@ def test_ring_light_faces_the_eye_and_shows_as_a_ring_in_the_cornea(mi, eye, stu
 
 def test_procedural_environment_is_deterministic_and_bright_at_its_windows():
     light = {"type": "procedural_environment", "seed": 7, "windows": 2, "lamps": 0}
-    a, b = L.environment_pixels(light), L.environment_pixels(light)
-    assert np.array_equal(a, b) and a.shape == L.ENV_SIZE + (3,)
+    a = L.environment_pixels(light)
+    L._environment_map.cache_clear()  # drawn anew, not the cached copy
+    b = L.environment_pixels(light)
+    assert a is not b and np.array_equal(a, b) and a.shape == L.ENV_SIZE + (3,)
+    assert L.environment_mean(light) == pytest.approx(float(b.mean()))
     c = L.environment_pixels({**light, "seed": 8})
     assert not np.array_equal(a, c)
     lum = a.mean(axis=2)
