@@ -65,7 +65,10 @@ def _worker(config, seed, scratch, tasks, results, threads, work):
             index = tasks.get(timeout=1.0)
         except queue.Empty:
             if os.getppid() != parent:  # the driver was killed: do not linger as an orphan
-                return
+                # a result put before the driver died cannot reach a reader: its feeder thread
+                # stays blocked on the full pipe and a normal exit would wait for it forever
+                results.cancel_join_thread()
+                os._exit(0)
             continue
         if index is None:
             return

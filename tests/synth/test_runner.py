@@ -191,3 +191,37 @@ def test_atomic_writes_keep_the_old_file_on_failure(tmp_path, monkeypatch):
     with pytest.raises(OSError):
         fileio.atomic_write_text(p, "new content")
     assert p.read_text() == "old" and list(tmp_path.iterdir()) == [p]
+
+
+def big_result(config, seed, index, scratch):
+    """A result larger than a pipe's buffer, as an encoded sample is."""
+    return b"x" * (4 << 20)
+
+
+ORPHAN_DRIVER = """
+import sys, time
+from lashgen.synth.runner import LocalPool
+import tests.synth.test_runner as t
+pool = LocalPool({}, 0, sys.argv[1], workers=1, threads=1, work=t.big_result)
+pool.submit(0, 0)
+print(pool.pid(0), flush=True)
+time.sleep(120)  # never reads the result: killed while the worker's put is pending
+"""
+
+
+def test_workers_of_a_killed_driver_exit(tmp_path):
+    driver = subprocess.Popen([sys.executable, "-c", ORPHAN_DRIVER, str(tmp_path)], stdout=subprocess.PIPE,
+                              text=True, cwd=Path(__file__).resolve().parents[2])
+    worker = int(driver.stdout.readline())
+    time.sleep(3)  # the worker has put its result; nobody reads it
+    driver.kill()
+    driver.wait()
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        try:
+            os.kill(worker, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.5)
+    os.kill(worker, signal.SIGKILL)
+    pytest.fail("the worker of a killed driver lingered")
