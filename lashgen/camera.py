@@ -124,7 +124,66 @@ class Camera:
         except (TypeError, ValueError) as e:
             raise LashgenError(f"{source}: malformed camera ({e})") from None
 
+    def view(self):
+        """The keywords ``frustum_distances`` and ``in_frustum`` take: origin, target (one mm
+        ahead), up (mm), fov (deg), aspect (width / height)."""
+        return {"origin": self.origin, "target": self.origin + self.forward, "up": self.to_world[:3, 1].copy(),
+                "fov": float(self.fov), "aspect": self.width / self.height}
+
     def resized(self, width, height):
         """The same camera at another resolution (same fov)."""
         return Camera(int(width), int(height), self.fov, self.to_world.copy(), self.aperture_radius,
                       self.focus_distance, self.name)
+
+
+def frustum_distances(points, *, origin, target, up, fov, aspect):
+    """Signed distances (mm) of points from the five planes bounding a pinhole camera's view:
+    the plane through the centre of projection facing forward, and the four side planes
+    through the image's edges. Positive outside a plane, <= 0 on its inner side; a point
+    is in view iff all five are <= 0.
+
+    Parameters
+    ----------
+    points : (..., 3) float, mm
+    origin, target, up : (3,) float, mm: the camera as ``look_at`` takes it
+    fov : float, deg, horizontal (Mitsuba's ``fov_axis`` x), in (0, 180)
+    aspect : float, image width / height, > 0
+
+    Returns
+    -------
+    (..., 5) float, mm: forward, left, right, bottom, top
+    """
+    p = np.asarray(points, dtype=np.float64)
+    if p.shape[-1:] != (3,):
+        raise ValueError(f"frustum_distances: points must have shape (..., 3), got {p.shape}")
+    if not 0 < fov < 180:
+        raise ValueError(f"frustum_distances: fov {fov} is outside (0, 180) deg")
+    if not aspect > 0:
+        raise ValueError(f"frustum_distances: aspect {aspect} must be > 0")
+    m = look_at(origin, target, up)
+    c = (p - m[:3, 3]) @ m[:3, :3]  # camera space: left, up, forward
+    tx = np.tan(np.radians(fov) / 2.0)
+    ty = tx / aspect
+    # a side plane |x| = z tan(half-angle) has unit normal (+-1, 0, -tan) / sqrt(1 + tan^2)
+    sx, sy = np.hypot(1.0, tx), np.hypot(1.0, ty)
+    x, y, z = c[..., 0], c[..., 1], c[..., 2]
+    return np.stack([-z, (x - z * tx) / sx, (-x - z * tx) / sx, (-y - z * ty) / sy, (y - z * ty) / sy], axis=-1)
+
+
+def in_frustum(points, margin=0.0, *, origin, target, up, fov, aspect):
+    """Whether a ball of radius ``margin`` around each point reaches into a pinhole
+    camera's view. Conservative: True for every ball that does, and for some that miss it
+    near the frustum's edges, where two side planes meet (at about 90 deg: their centres
+    lie up to sqrt(2) margins off the view) and near its apex.
+
+    A thin lens of radius a sees, at depths nearer than twice its focus distance, only
+    points within a of its pinhole frustum: add a to the margin.
+
+    points : (..., 3) float, mm; margin : float or (...,) float, mm, >= 0
+    camera as in ``frustum_distances``. Returns (...,) bool.
+    """
+    margin = np.asarray(margin, dtype=np.float64)
+    if (margin < 0).any():
+        raise ValueError(f"in_frustum: margin must be >= 0, got min {margin.min()}")
+    d = frustum_distances(points, origin=origin, target=target, up=up, fov=fov, aspect=aspect)
+    return (d <= margin[..., None]).all(axis=-1)

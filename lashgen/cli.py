@@ -158,7 +158,7 @@ def cmd_capture(args):
     res = _resolution(args.resolution) if args.resolution else None
     run_capture(args.out, seed=args.seed, resolution=res, spp=args.spp, lash_model=args.lash_model, rig=args.rig,
                 eye=getattr(args, "eye", None), params=args.params, views=args.views, backgrounds=args.backgrounds,
-                repeats=args.repeats)
+                repeats=args.repeats, skin_hair=not args.no_skin_hair)
     return 0
 
 
@@ -284,6 +284,8 @@ def build_parser():
     sp.add_argument("--repeats", action="store_true",
                     help="also render a second shot of every view with another seed (views/<view>.repeat.exr): "
                          "fit-appearance then measures the photos' own noise floor")
+    sp.add_argument("--no-skin-hair", action="store_true",
+                    help="no brow or vellus hair on the skin (default: drawn from the seed, in the photos only)")
     sp.set_defaults(func=cmd_capture)
 
     sp = sub.add_parser("fit-appearance", help="fit lash radius and colour profiles to a capture's photos")

@@ -42,6 +42,8 @@ STREAMS: dict[str, Stream] = {
     "capture.repeat": Stream(301, ("view",), "Mitsuba seed of a view's second shot"),
     "capture.background": Stream(302, ("view",), "Mitsuba seed of a view's truth background"),
     "capture.labels": Stream(303, ("view",), "label-pass seed of a view's truth matte and instances"),
+    "capture.skin": Stream(304, (), "the individual's brow and vellus hair settings"),
+    "capture.hair": Stream(305, (), "the individual's brow and vellus hair geometry"),
     # appearance/ (5 and 17 kept from before)
     "appearance.subsets": Stream(5, (), "views and pixel shares drawn per iteration"),
     "appearance.edge": Stream(17, (), "points sampled along the lashes for the radius gradient"),

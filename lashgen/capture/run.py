@@ -7,7 +7,9 @@ Output folder:
   views/<cam>.png  sRGB 8-bit photo;  views/<cam>.exr  the same, linear float (RGB)
   strands.json     lash geometry only (points and eyelid: what a reconstruction gives)
   truth.json       full ground truth: strands file with radius, albedo and melanin per
-                   point and every lash's model parameters, plus the lash model used
+                   point and every lash's model parameters, plus the lash model used and
+                   the brow and vellus hair's settings and counts (``skin_hair``: in the
+                   photos, never in the strands, mattes or instances)
   eye.obj          the eye region (all meshes); eye_skin.obj + eye_skin.lashgen.json the
                    skin as a registered mesh (loadable with --eye)
   views/<cam>.repeat.exr       with --repeats: a second shot of the view (another render
@@ -59,6 +61,19 @@ def capture_look(seed, lash_model="hair"):
                 texture_variant=int(rng.integers(6)), lash_model=lash_model)
 
 
+def capture_hairs(seed, region, lashes, cameras):
+    """(drawn, hairs): the individual's brow and vellus settings, drawn from
+    eye.brow.HAIR_RANGES (synth's defaults) with the seed's ``capture.skin`` stream, and the
+    hairs (eye.brow.Hairs) grown with ``capture.hair``, only those ``cameras`` may see.
+    A registered eye gets none."""
+    from lashgen.eye.brow import draw_hair, person_hairs
+
+    drawn = draw_hair(stream(seed, "capture.skin"))
+    hairs = person_hairs(region, drawn, stream(seed, "capture.hair"),
+                         lash_melanin=lashes.melanin if len(lashes) else None, cameras=cameras)
+    return drawn, hairs
+
+
 def write_backgrounds(mi, scene, info, cams, *, spp, seed, scale, out):
     """truth/background_<cam>.exr: each view of the capture's scene behind its lashes, their
     shadows kept."""
@@ -104,7 +119,10 @@ def write_repeats(mi, scene, views, *, spp, seed, scale, out, quiet=True):
 
 
 def run_capture(out_dir, *, seed=0, resolution=None, spp=16, lash_model="hair", rig="capture12", eye=None,
-                params=None, views=None, backgrounds=False, repeats=False, quiet=False):
+                params=None, views=None, backgrounds=False, repeats=False, skin_hair=True, quiet=False):
+    """Render the capture into ``out_dir`` (see the module's docstring); ``skin_hair``: the
+    individual's brows and vellus hair (``capture_hairs``), seen in the photos, never in the
+    truth."""
     from lashgen.eye.loading import export_registered, write_eye_mesh
     from lashgen.model import Strands, write_strands
     from lashgen.render.backend import mitsuba
@@ -121,9 +139,10 @@ def run_capture(out_dir, *, seed=0, resolution=None, spp=16, lash_model="hair", 
     if not cams:
         raise LashgenError(f"rig {r.name}: no cameras to render")
     look = capture_look(seed, lash_model)
+    drawn, hairs = capture_hairs(seed, region, lashes, cams) if skin_hair else (None, None)
     mi = mitsuba()
     scene, info = build_scene(mi, region, lashes, cams, r.lights, look, spp=spp, target=r.target,
-                              workdir=str(out / ".work"))
+                              workdir=str(out / ".work"), skin_hairs=hairs)
     view_rows, scale = [], None
     t0 = time.time()
     for i, cam in enumerate(cams):
@@ -158,6 +177,8 @@ def run_capture(out_dir, *, seed=0, resolution=None, spp=16, lash_model="hair", 
     t["lash_model"] = lash_model
     t["look"] = {"skin_tone": list(look.skin_tone), "iris_colour": look.iris_colour}
     t["person"] = person.to_dict()
+    if hairs is not None:  # not lashes: in the photos only (culled to the rendered views)
+        t["skin_hair"] = {"settings": drawn, **{kind: len(k["points"]) for kind, k in hairs.kinds.items()}}
     atomic_write_text(out / "truth.json", json.dumps(t, separators=(",", ":")) + "\n")
     cap = Capture(root=out, views=view_rows, strands="strands.json", eye_mesh="eye.obj", eye_registered=registered,
                   lights=r.lights, light_target=r.target.tolist(), exposure_scale=float(scale), lash_model=lash_model,

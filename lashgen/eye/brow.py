@@ -23,12 +23,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from lashgen.camera import in_frustum
 from lashgen.eye.skinmap import skin_features
 
 HAIR_POINTS = {"brow": 5, "vellus": 3}  # centre-line points per hair (4 and 2 curve segments)
 SKIN_LIFT = 0.01  # mm: a hair's points stay at least this far (plus its radius) above the skin
 MARGIN_CLEARANCE = 1.5  # mm: no vellus hair grows within this distance of the fissure
 VELLUS_REACH = (24.0, 22.0)  # mm, half-axes of the ellipse around the eye holding vellus hair
+# a hair's points lie within this many times its length of its root: the bend pulls its tip
+# back towards the skin (measured: at most 1.015 L over the 5 k hairs of synth samples 1-8 of
+# seed 0, median 0.98 L for brows, 0.89 L for vellus); the rest leaves room for the push
+# that keeps every point above the skin
+HAIR_REACH = 1.25
 
 
 @dataclass
@@ -44,6 +50,44 @@ class BrowSettings:
     vellus_length: tuple = (0.4, 1.5)  # mm
     vellus_radius: tuple = (0.006, 0.0125)  # mm
     vellus_eumelanin: tuple = (0.05, 0.4)
+
+
+# Person-to-person ranges (synth's config ``hair`` section takes them as its defaults;
+# ``lashgen capture`` draws its individual from them): each widens BrowSettings' value to a
+# spread, brows 1.2-2.0 hairs per mm^2 (230-430 a brow), brow melanin 0.6-1.0 of the lashes'
+# (brows read slightly lighter than lashes), vellus 0.2-0.6 per mm^2 (kept below a real
+# face's count: each costs render time and is well under a pixel at 640x480). The lengths
+# and the vellus eumelanin are per-hair ranges, passed on as they are; the others are drawn
+# once per person, uniformly.
+HAIR_RANGES = {
+    "brow_density": (1.2, 2.0),  # hairs per mm^2 of the brow band
+    "brow_length": (4.0, 8.0),  # mm, per hair
+    "brow_thickness": (0.7, 1.3),  # scale on the brow band's height
+    "brow_arch": (1.0, 4.0),  # mm the brow's lower edge rises at its peak
+    "brow_melanin": (0.6, 1.0),  # brow melanin / the lashes' mean melanin
+    "vellus_density": (0.2, 0.6),  # hairs per mm^2 of lid and cheek skin
+    "vellus_length": (0.4, 1.5),  # mm, per hair
+    "vellus_eumelanin": (0.05, 0.4),  # per hair
+}
+PER_HAIR = ("brow_length", "vellus_length", "vellus_eumelanin")
+DEFAULT_BROW_MELANIN = (2.0, 0.3)  # (eumelanin, pheomelanin) of a brow beside no lashes
+
+
+def draw_hair(rng, ranges=None):
+    """One person's brow and vellus settings drawn from ``ranges`` (HAIR_RANGES' keys, each
+    a (low, high) pair; default HAIR_RANGES): a JSON-ready dict of BrowSettings fields plus
+    ``brow_melanin_scale``. A drawn field takes one uniform draw when high > low and none
+    when the range is a single value."""
+    r = HAIR_RANGES if ranges is None else ranges
+
+    def u(key):
+        lo, hi = r[key]
+        return float(rng.uniform(lo, hi)) if hi > lo else float(lo)
+
+    return {"brow_density": u("brow_density"), "brow_length": list(r["brow_length"]),
+            "brow_thickness": u("brow_thickness"), "brow_arch": u("brow_arch"),
+            "vellus_density": u("vellus_density"), "vellus_length": list(r["vellus_length"]),
+            "vellus_eumelanin": list(r["vellus_eumelanin"]), "brow_melanin_scale": u("brow_melanin")}
 
 
 @dataclass
@@ -97,18 +141,25 @@ class SkinSurface:
         return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
 
-def _grow(surface, x, y, phi, length, elevation, radius, points, rng):
-    """Centre lines (n, points, 3) of hairs rooted at (x, y) on the skin, heading at angle
-    phi (rad, in the xy plane, 0 = lateral) and leaving the skin at ``elevation`` (rad),
-    bending back towards it; radii (n, points) tapering to 30 % at the tip."""
+def _grow(surface, x, y, z, phi, length, elevation, radius, points, rng, visible=None):
+    """Centre lines (m, points, 3) of hairs rooted at (x, y) on the skin (z: its depth
+    there), heading at angle phi (rad, in the xy plane, 0 = lateral) and leaving the skin at
+    ``elevation`` (rad), bending back towards it; radii (m, points) tapering to 30 % at the
+    tip; and keep (n,) bool, the hairs grown (m of the n given): those ``visible`` (a
+    function of roots (n, 3) and reaches (n,) mm, see skin_hairs) keeps, all without it.
+    Every draw is made for all n hairs, so the kept ones are what they are without culling."""
+    bend = rng.uniform(0.6, 1.0, len(x)) * 2 * np.sin(elevation)  # tip ends 0-40 % of L sin(a) above
+    keep = np.ones(len(x), bool)
+    if visible is not None:
+        keep = np.asarray(visible(np.stack([x, y, z], axis=1), HAIR_REACH * length), bool)
+        x, y, z, phi, length, elevation, radius, bend = (a[keep] for a in (x, y, z, phi, length, elevation, radius,
+                                                                            bend))
     n = surface.normal(x, y)
-    z = surface.z(x, y)
     root = np.stack([x, y, z], axis=1) + n * SKIN_LIFT
     t = np.stack([np.cos(phi), np.sin(phi), np.zeros_like(phi)], axis=1)
     t -= np.einsum("ij,ij->i", t, n)[:, None] * n
     t /= np.linalg.norm(t, axis=1, keepdims=True)
     d0 = np.cos(elevation)[:, None] * t + np.sin(elevation)[:, None] * n
-    bend = rng.uniform(0.6, 1.0, len(x)) * 2 * np.sin(elevation)  # tip ends 0-40 % of L sin(a) above
     s = np.linspace(0.0, 1.0, points)
     L = length[:, None, None]
     pts = root[:, None] + L * (s[None, :, None] * d0[:, None] - 0.5 * bend[:, None, None] * s[None, :, None] ** 2
@@ -118,11 +169,12 @@ def _grow(surface, x, y, phi, length, elevation, radius, points, rng):
     # (the root itself sits SKIN_LIFT above it, half sunk in: the hair leaves the skin there)
     floor = surface.z(pts[:, 1:, 0], pts[:, 1:, 1]) + r[:, 1:] + SKIN_LIFT
     pts[:, 1:, 2] = np.where(np.isfinite(floor), np.maximum(pts[:, 1:, 2], floor), pts[:, 1:, 2])
-    return pts, r
+    return pts, r, keep
 
 
-def brow_hairs(surface, features, rng, s):
-    """Eyebrow centre lines in the left eye's frame: points (n, 5, 3), radii (n, 5)."""
+def brow_hairs(surface, features, rng, s, visible=None):
+    """Eyebrow centre lines in the left eye's frame: points (m, 5, 3), radii (m, 5), and
+    keep (n,) bool over the n hairs drawn on the skin (``_grow``)."""
     x0 = features.medial_canthus[0] - 1.0  # the brow's head, over the inner corner
     x1 = features.lateral_canthus[0] + 9.0  # its tail, past the outer corner
     base_height = 8.0 * s.brow_thickness  # mm at the head, tapering to 35 % at the tail
@@ -143,12 +195,15 @@ def brow_hairs(surface, features, rng, s):
     length = rng.uniform(*s.brow_length, n) * (1.0 - 0.3 * tx)
     elevation = np.radians(rng.uniform(6.0, 20.0, n))
     radius = rng.uniform(*s.brow_radius, n)
-    ok = np.isfinite(surface.z(x, y))
-    return _grow(surface, x[ok], y[ok], phi[ok], length[ok], elevation[ok], radius[ok], HAIR_POINTS["brow"], rng)
+    z = surface.z(x, y)
+    ok = np.isfinite(z)
+    return _grow(surface, x[ok], y[ok], z[ok], phi[ok], length[ok], elevation[ok], radius[ok], HAIR_POINTS["brow"],
+                 rng, visible)
 
 
-def vellus_hairs(surface, features, rng, s):
-    """Vellus centre lines on the lid and cheek skin (left eye's frame): (n, 3, 3), (n, 3)."""
+def vellus_hairs(surface, features, rng, s, visible=None):
+    """Vellus centre lines on the lid and cheek skin (left eye's frame): (m, 3, 3), (m, 3)
+    and keep (n,) bool as ``brow_hairs``."""
     ax, ay = VELLUS_REACH
     cx = 0.5 * (features.medial_canthus[0] + features.lateral_canthus[0])
     n = int(rng.poisson(s.vellus_density * np.pi * ax * ay))
@@ -161,35 +216,77 @@ def vellus_hairs(surface, features, rng, s):
                              np.hypot(x - features.lateral_canthus[0], y - features.lateral_canthus[1]))
     ok = ~inside & (near_corner > MARGIN_CLEARANCE) & (y < features.brow_low)
     x, y = x[ok], y[ok]
-    ok = np.isfinite(surface.z(x, y))
-    x, y = x[ok], y[ok]
+    z = surface.z(x, y)
+    ok = np.isfinite(z)
+    x, y, z = x[ok], y[ok], z[ok]
     m = len(x)
     # a smooth flow: out and down below the eye, out on the upper lid
     phi = np.where(y < 0, np.radians(-45.0), np.radians(-10.0)) + rng.normal(0, 0.5, m)
     length = rng.uniform(*s.vellus_length, m)
     elevation = np.radians(rng.uniform(15.0, 40.0, m))
     radius = rng.uniform(*s.vellus_radius, m)
-    return _grow(surface, x, y, phi, length, elevation, radius, HAIR_POINTS["vellus"], rng)
+    return _grow(surface, x, y, z, phi, length, elevation, radius, HAIR_POINTS["vellus"], rng, visible)
 
 
-def skin_hairs(eye, rng, settings=None, *, brow_melanin=(2.0, 0.3)):
+def visible_hairs(roots, length, cameras):
+    """Which hairs some camera may see: (n,) bool.
+
+    roots : (n, 3) float, mm, in the cameras' frame; length : (n,) float, mm
+    cameras : sequence of lashgen.camera.Camera
+
+    A hair's points lie within HAIR_REACH times its length of its root; it is kept when that
+    ball, grown by the hair's length once more (its shadow may still fall into the frame
+    near the edge) and by the lens's radius (camera.in_frustum), reaches into one of the
+    cameras' frustums.
+    """
+    roots = np.asarray(roots, dtype=np.float64)
+    length = np.asarray(length, dtype=np.float64)
+    keep = np.zeros(len(roots), bool)
+    for cam in cameras:  # a few views; each test is vectorised over the hairs
+        keep |= in_frustum(roots, (HAIR_REACH + 1.0) * length + cam.aperture_radius, **cam.view())
+    return keep
+
+
+def skin_hairs(eye, rng, settings=None, *, brow_melanin=DEFAULT_BROW_MELANIN, cameras=None):
     """Brow and vellus hairs of a procedural eye region (Hairs, eye frame); an empty Hairs
     for a registered mesh. ``brow_melanin`` (eumelanin, pheomelanin) of the brow, each hair
-    varying by +-15 %."""
+    varying by +-15 %. ``cameras`` (lashgen.camera.Camera, in the eye's frame): only the
+    hairs one of them may see (``visible_hairs``) are built, the others are dropped after
+    their draws and before their geometry, so the kept hairs are the same, bit for bit, as
+    without ``cameras``; None keeps every hair."""
     s = settings or BrowSettings()
     features = skin_features(eye)
     out = Hairs()
     if features is None or "skin" not in eye.meshes:
         return out
     surface = SkinSurface(eye)
-    mirror = eye.morphology.side == "right"
+    flip = np.array([-1.0, 1.0, 1.0]) if eye.morphology.side == "right" else np.ones(3)
+    visible = None
+    if cameras is not None:
+        cameras = list(cameras)
+
+        def visible(roots, length):  # roots in the left eye's frame
+            return visible_hairs(roots * flip, length, cameras)
+
     for kind, make in (("brow", brow_hairs), ("vellus", vellus_hairs)):
-        pts, radii = make(surface, features, rng, s)
+        pts, radii, keep = make(surface, features, rng, s, visible)
+        n = len(keep)  # the melanin is drawn for every hair on the skin, kept or not
         if kind == "brow":
-            mel = np.asarray(brow_melanin, float)[None] * rng.uniform(0.85, 1.15, (len(pts), 1))
+            mel = np.asarray(brow_melanin, float)[None] * rng.uniform(0.85, 1.15, (n, 1))
         else:
-            mel = np.stack([rng.uniform(*s.vellus_eumelanin, len(pts)), np.full(len(pts), 0.1)], axis=1)
-        if mirror:
-            pts = pts * np.array([-1.0, 1.0, 1.0])
-        out.kinds[kind] = {"points": pts, "radii": radii, "melanin": mel}
+            mel = np.stack([rng.uniform(*s.vellus_eumelanin, n), np.full(n, 0.1)], axis=1)
+        out.kinds[kind] = {"points": pts * flip, "radii": radii, "melanin": mel[keep]}
     return out
+
+
+def person_hairs(eye, drawn, rng, *, lash_melanin=None, cameras=None):
+    """The hairs of a person drawn by ``draw_hair`` (``drawn``, its dict): their brow's
+    melanin is the mean of ``lash_melanin`` ((n, 2) eumelanin, pheomelanin of the lashes'
+    points; DEFAULT_BROW_MELANIN without lashes) times ``brow_melanin_scale``; ``rng`` draws
+    the geometry, ``cameras`` culls it (skin_hairs)."""
+    h = dict(drawn)
+    scale = h.pop("brow_melanin_scale", 1.0)
+    settings = BrowSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in h.items()})
+    mel = np.asarray(lash_melanin if lash_melanin is not None else [], dtype=np.float64).reshape(-1, 2)
+    mel = mel.mean(axis=0) if len(mel) else np.asarray(DEFAULT_BROW_MELANIN)
+    return skin_hairs(eye, rng, settings, brow_melanin=mel * scale, cameras=cameras)

@@ -32,10 +32,10 @@ them; the shares are a choice):
   LED band 25-45 mm wide, 5000-6500 K (LED ring lights' daylight setting).
 Skin and hair (``skin``, ``hair``): the ranges widen the render defaults (render.scene.Look,
 eye.brow.BrowSettings, where each number's origin is written) to person-to-person spread:
-wrinkles 0-0.8 (from none to deep crow's feet), translucency 0.3-0.7, brow densities
-1.2-2.0 hairs per mm^2, brow melanin 0.6-1.0 of the lashes' (brows read slightly lighter
-than lashes), vellus 0.2-0.6 per mm^2 (kept below a real face's count: each costs render
-time and is well under a pixel at 640x480).
+wrinkles 0-0.8 (from none to deep crow's feet), translucency 0.3-0.7; the hair's ranges are
+eye.brow.HAIR_RANGES (written there with their reasons; ``lashgen capture`` draws from them
+too): brow densities 1.2-2.0 hairs per mm^2, brow melanin 0.6-1.0 of the lashes', vellus
+0.2-0.6 per mm^2.
 """
 
 import copy
@@ -43,8 +43,14 @@ import json
 import math
 
 from lashgen.errors import LashgenError
+from lashgen.eye.brow import HAIR_RANGES
 from lashgen.fileio import read_json
 from lashgen.model.params import LASH_MODELS
+
+
+def _hair(key):
+    return list(HAIR_RANGES[key])
+
 
 SAMPLERS = ("independent", "stratified", "multijitter", "orthogonal", "ldsampler")
 LIGHT_KINDS = ("rig", "environment", "window", "ring")
@@ -142,14 +148,14 @@ SPEC = {
         "translucency": ([0.3, 0.7], (0.0, 1.0), "flatness of the skin's principledthin BSDF (subsurface look)"),
     },
     "hair": {
-        "brow_density": ([1.2, 2.0], (0.0, 20.0), "brow hairs per mm^2 of the brow band (230-430 a brow)"),
-        "brow_length": ([4.0, 8.0], (0.5, 30.0), "mm, per hair"),
-        "brow_thickness": ([0.7, 1.3], (0.1, 3.0), "scale on the brow band's height (8 mm at its head)"),
-        "brow_arch": ([1.0, 4.0], (0.0, 10.0), "mm the brow's lower edge rises at its peak"),
-        "brow_melanin": ([0.6, 1.0], (0.0, 3.0), "brow melanin / the lashes' mean melanin"),
-        "vellus_density": ([0.2, 0.6], (0.0, 20.0), "vellus hairs per mm^2 of lid and cheek skin"),
-        "vellus_length": ([0.4, 1.5], (0.05, 5.0), "mm, per hair"),
-        "vellus_eumelanin": ([0.05, 0.4], (0.0, 10.0), "per hair (lashes: 1-8)"),
+        "brow_density": (_hair("brow_density"), (0.0, 20.0), "brow hairs per mm^2 of the brow band (230-430 a brow)"),
+        "brow_length": (_hair("brow_length"), (0.5, 30.0), "mm, per hair"),
+        "brow_thickness": (_hair("brow_thickness"), (0.1, 3.0), "scale on the brow band's height (8 mm at its head)"),
+        "brow_arch": (_hair("brow_arch"), (0.0, 10.0), "mm the brow's lower edge rises at its peak"),
+        "brow_melanin": (_hair("brow_melanin"), (0.0, 3.0), "brow melanin / the lashes' mean melanin"),
+        "vellus_density": (_hair("vellus_density"), (0.0, 20.0), "vellus hairs per mm^2 of lid and cheek skin"),
+        "vellus_length": (_hair("vellus_length"), (0.05, 5.0), "mm, per hair"),
+        "vellus_eumelanin": (_hair("vellus_eumelanin"), (0.0, 10.0), "per hair (lashes: 1-8)"),
     },
     "person": {
         "prior": (None, None, "prior file (lashgen calibrate) or null for the built-in prior"),

@@ -210,13 +210,10 @@ def _draw_skin(config, rng):
 
 
 def _draw_hair(config, rng):
-    """Brow and vellus settings (eye.brow.BrowSettings fields plus the brow's melanin as a
-    fraction of the lashes' mean)."""
-    h = config["hair"]
-    return {"brow_density": _u(rng, h["brow_density"]), "brow_length": list(h["brow_length"]),
-            "brow_thickness": _u(rng, h["brow_thickness"]), "brow_arch": _u(rng, h["brow_arch"]),
-            "vellus_density": _u(rng, h["vellus_density"]), "vellus_length": list(h["vellus_length"]),
-            "vellus_eumelanin": list(h["vellus_eumelanin"]), "brow_melanin_scale": _u(rng, h["brow_melanin"])}
+    """Brow and vellus settings (eye.brow.draw_hair from the config's ``hair`` ranges)."""
+    from lashgen.eye.brow import draw_hair
+
+    return draw_hair(rng, config["hair"])
 
 
 def _draw_lights(config, rng, cam, temperature):
@@ -293,17 +290,16 @@ def read_meta(path):
         return json.load(f)
 
 
-def _skin_hairs(spec, eye, lashes):
-    """The sample's brows and vellus hair (eye.brow), None when its spec has none."""
+def _skin_hairs(spec, eye, lashes, *, cull=True):
+    """The sample's brows and vellus hair (eye.brow.person_hairs), None when its spec has
+    none; with ``cull``, only those its camera may see (eye.brow.visible_hairs)."""
     if not spec.hair:
         return None
-    from lashgen.eye.brow import BrowSettings, skin_hairs
+    from lashgen.eye.brow import person_hairs
 
-    h = dict(spec.hair)
-    scale = h.pop("brow_melanin_scale", 1.0)
-    settings = BrowSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in h.items()})
-    mel = np.asarray(lashes.melanin, dtype=float).reshape(-1, 2).mean(axis=0) if len(lashes) else np.array([2.0, 0.3])
-    return skin_hairs(eye, stream(spec.seed, "synth.hair", spec.index), settings, brow_melanin=mel * scale)
+    return person_hairs(eye, spec.hair, stream(spec.seed, "synth.hair", spec.index),
+                        lash_melanin=lashes.melanin if len(lashes) else None,
+                        cameras=[Camera.from_dict(spec.camera)] if cull else None)
 
 
 @dataclass
