@@ -146,12 +146,12 @@ def _grow(surface, x, y, z, phi, length, elevation, radius, points, rng, visible
     there), heading at angle phi (rad, in the xy plane, 0 = lateral) and leaving the skin at
     ``elevation`` (rad), bending back towards it; radii (m, points) tapering to 30 % at the
     tip; and keep (n,) bool, the hairs grown (m of the n given): those ``visible`` (a
-    function of roots (n, 3) and reaches (n,) mm, see skin_hairs) keeps, all without it.
+    function of roots (n, 3) and lengths (n,) mm, see skin_hairs) keeps, all without it.
     Every draw is made for all n hairs, so the kept ones are what they are without culling."""
     bend = rng.uniform(0.6, 1.0, len(x)) * 2 * np.sin(elevation)  # tip ends 0-40 % of L sin(a) above
     keep = np.ones(len(x), bool)
     if visible is not None:
-        keep = np.asarray(visible(np.stack([x, y, z], axis=1), HAIR_REACH * length), bool)
+        keep = np.asarray(visible(np.stack([x, y, z], axis=1), length), bool)
         x, y, z, phi, length, elevation, radius, bend = (a[keep] for a in (x, y, z, phi, length, elevation, radius,
                                                                             bend))
     n = surface.normal(x, y)

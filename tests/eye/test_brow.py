@@ -1,12 +1,15 @@
 """Hair on the skin (lashgen/eye/brow.py) and the skin's landmarks (lashgen/eye/skinmap.py):
 hairs root on the skin and stay above it, brows grow in the brow band, vellus hair keeps off
-the fissure, a right eye mirrors a left one, and the draw depends only on the rng."""
+the fissure, a right eye mirrors a left one, the draw depends only on the rng, and culling to
+the cameras drops only hairs no camera sees while the kept ones stay what they were."""
 
 import numpy as np
 import pytest
 
 from lashgen.eye import Morphology, build_eye_region
-from lashgen.eye.brow import MARGIN_CLEARANCE, BrowSettings, SkinSurface, skin_hairs
+from lashgen.camera import Camera, in_frustum, look_at
+from lashgen.eye.brow import (HAIR_RANGES, HAIR_REACH, MARGIN_CLEARANCE, BrowSettings, SkinSurface, draw_hair,
+                              skin_hairs, visible_hairs)
 from lashgen.eye.skinmap import skin_features, to_uv
 
 
@@ -18,6 +21,12 @@ def left():
 @pytest.fixture(scope="module")
 def hairs(left):
     return skin_hairs(left, np.random.default_rng(3))
+
+
+@pytest.fixture(scope="module")
+def right():
+    eye = build_eye_region(Morphology(side="right"))
+    return eye, skin_hairs(eye, np.random.default_rng(3))
 
 
 def test_skin_surface_matches_the_mesh_vertices(left):
@@ -66,10 +75,9 @@ def test_brows_grow_in_the_brow_band_and_vellus_keeps_off_the_fissure(left, hair
     assert hairs.kinds["vellus"]["radii"].max() < hairs.kinds["brow"]["radii"][:, 0].min()
 
 
-def test_right_eye_hairs_mirror_the_left_ones(left, hairs):
-    right = skin_hairs(build_eye_region(Morphology(side="right")), np.random.default_rng(3))
+def test_right_eye_hairs_mirror_the_left_ones(left, hairs, right):
     for kind in ("brow", "vellus"):
-        a, b = hairs.kinds[kind]["points"], right.kinds[kind]["points"]
+        a, b = hairs.kinds[kind]["points"], right[1].kinds[kind]["points"]
         assert a.shape == b.shape
         assert np.allclose(a * np.array([-1.0, 1.0, 1.0]), b, atol=1e-6)
 
@@ -98,3 +106,82 @@ def test_features_map_into_the_skin_uv(left):
     assert np.allclose(to_uv(skin.vertices[:, :2]), skin.uv)
     assert (to_uv(f.upper_margin) > 0).all() and (to_uv(f.upper_margin) < 1).all()
     assert (f.crease[:, 1] >= f.upper_margin[:, 1] - 1e-9).all()
+
+
+def _camera(origin, target, fov, name="cam"):
+    return Camera(320, 240, fov, look_at(origin, target, [0, 1, 0]), name=name)
+
+
+def test_visible_hairs_keep_what_a_camera_may_see():
+    cam = _camera([0, 0, 180], [0, 0, 0], 12.0)
+    half = 180 * np.tan(np.radians(6.0))  # the frame's half-width at the target's depth, mm
+    roots = np.array([[0, 0, 0],  # at the target
+                      [0, 0, 200],  # behind the camera
+                      [half + 30, 0, 0],  # far past the right edge
+                      [half + 8, 0, 0],  # past the edge by less than its reach and length
+                      [0, 200, 0]])  # far above the frame
+    length = np.full(5, 6.0)
+    assert visible_hairs(roots, length, [cam]).tolist() == [True, False, False, True, False]
+    # the margin is the hair's reach and length: 8 mm out is kept at 6 mm, dropped at 3 mm
+    assert not visible_hairs(roots[3:4], [3.0], [cam]).any()
+    # the union over views: a second camera over the far-right root keeps it too
+    other = _camera([half + 30, 0, 180], [half + 30, 0, 0], 12.0)
+    assert visible_hairs(roots, length, [cam, other]).tolist() == [True, False, True, True, False]
+    # a thin lens sees around its pinhole frustum by up to its radius
+    lens = Camera(320, 240, 12.0, look_at([0, 0, 180], [0, 0, 0], [0, 1, 0]), aperture_radius=4.0)
+    assert visible_hairs(roots[3:4], [3.0], [lens]).all()
+
+
+def _rows(hairs, kind):
+    k = hairs.kinds[kind]
+    return {k["points"][i].tobytes(): (k["radii"][i], k["melanin"][i]) for i in range(len(k["points"]))}
+
+
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_culling_drops_only_hairs_out_of_view_and_keeps_the_rest_unchanged(side, left, hairs, right):
+    eye, full = (left, hairs) if side == "left" else right
+    f = skin_features(eye)
+    sign = 1.0 if side == "left" else -1.0
+    # a narrow view of the brow's tail and the skin below it (lateral: +x on a left eye, -x on a right one)
+    aim = np.array([sign * (f.lateral_canthus[0] + 4.0), f.brow_low + 2.0, 10.0])
+    cam = _camera(aim + [0, 0, 150], aim, 3.0)
+    cut = skin_hairs(eye, np.random.default_rng(3), cameras=[cam])
+    for kind in ("brow", "vellus"):
+        a, b = _rows(full, kind), _rows(cut, kind)
+        assert set(b) <= set(a)  # every kept hair is an uncut one, bit for bit
+        for key, (radii, mel) in b.items():
+            assert np.array_equal(radii, a[key][0]) and np.array_equal(mel, a[key][1])
+        pts = full.kinds[kind]["points"]
+        seen = in_frustum(pts, **cam.view()).any(axis=1)  # hairs with a point in the frame
+        kept = np.array([p.tobytes() in b for p in pts])
+        assert (kept >= seen).all()
+        # and none whose root lies farther from the view than its reach and length
+        length = np.linalg.norm(np.diff(pts, axis=1), axis=-1).sum(axis=1)  # <= the drawn length
+        far = ~in_frustum(pts[:, 0], (HAIR_REACH + 1) * 8.0, **cam.view())  # 8 mm: the longest hair
+        assert not (kept & far).any() and far.sum() > 0.2 * len(pts) and length.max() <= 8.0
+        assert seen.sum() > 5
+    assert len(cut.kinds["brow"]["points"]) < 0.8 * len(full.kinds["brow"]["points"])
+    assert len(cut.kinds["vellus"]["points"]) < 0.1 * len(full.kinds["vellus"]["points"])
+    # a view of the whole region keeps every hair: the same hairs as without cameras
+    wide = skin_hairs(eye, np.random.default_rng(3), cameras=[_camera([0, 5, 200], [0, 5, 0], 40.0)])
+    for kind in ("brow", "vellus"):
+        for key in ("points", "radii", "melanin"):
+            assert np.array_equal(wide.kinds[kind][key], full.kinds[kind][key])
+    # a camera looking away keeps none
+    away = skin_hairs(eye, np.random.default_rng(3), cameras=[_camera([0, 0, -150], [0, 0, -300], 10.0)])
+    assert len(away) == 0 and away.kinds["brow"]["points"].shape == (0, 5, 3)
+
+
+def test_hair_draw_follows_its_ranges():
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        d = draw_hair(rng)
+        for key in ("brow_density", "brow_thickness", "brow_arch", "vellus_density"):
+            assert HAIR_RANGES[key][0] <= d[key] <= HAIR_RANGES[key][1]
+        assert HAIR_RANGES["brow_melanin"][0] <= d["brow_melanin_scale"] <= HAIR_RANGES["brow_melanin"][1]
+        assert d["brow_length"] == list(HAIR_RANGES["brow_length"])
+    # a single-valued range takes no draw: the later fields take the draws they would have
+    u = np.random.default_rng(1).random(4)
+    fixed = draw_hair(np.random.default_rng(1), {**HAIR_RANGES, "brow_arch": (2.0, 2.0)})
+    lo, hi = HAIR_RANGES["vellus_density"]
+    assert fixed["brow_arch"] == 2.0 and fixed["vellus_density"] == lo + (hi - lo) * u[2]
