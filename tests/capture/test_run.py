@@ -74,6 +74,36 @@ def test_render_one_image_with_labels(tmp_path):
         assert np.allclose(lash["root"]["xy"], uv[0], atol=0.006) and lash["root"]["depth"] == pytest.approx(z[0], rel=1e-5)
 
 
+def test_capture_views_show_skin_hair_that_no_label_holds(tmp_path):
+    """A view from below that reaches the brow, captured with and without the skin's hair:
+    the brows are in the scene (truth.json counts them, culled to the rendered view), but
+    the truth matte and instances hold no label the hair-free capture lacks (a hair may
+    hide a lash), and the strands are the same."""
+    from lashgen.camera import in_frustum
+    from lashgen.capture.run import capture_hairs, capture_individual
+    from lashgen.render.rigs import load_rig
+
+    out = {}
+    for name, flag in (("hair", []), ("bare", ["--no-skin-hair"])):
+        out[name] = tmp_path / name
+        assert main(["capture", "--out", str(out[name]), "--seed", "0", "--resolution", "96x72", "--spp", "2",
+                     "--views", "cam08", "--lash-model", "diffuse", *flag]) == 0
+    t = json.loads((out["hair"] / "truth.json").read_text())
+    assert "skin_hair" not in json.loads((out["bare"] / "truth.json").read_text())
+    _, region, lashes = capture_individual(0)
+    cam = load_rig("capture12").cameras_at(96, 72, names=["cam08"])
+    _, every = capture_hairs(0, region, lashes, None)
+    brow = every.kinds["brow"]["points"]
+    assert in_frustum(brow, **cam[0].view()).any(axis=1).sum() > 50  # the view reaches the brow
+    assert 50 < t["skin_hair"]["brow"] <= len(brow) and t["skin_hair"]["vellus"] > 100
+    for kind in ("matte", "instances"):
+        a, b = (read_png(out[n] / "truth" / f"{kind}_cam08.png") for n in ("hair", "bare"))
+        assert a.max() > 0 and (a[b == 0] == 0).all(), kind  # no label where the hair-free truth has none
+        assert np.abs(a.astype(float) - b).mean() < 0.01 * max(b.mean(), 1), kind
+    assert json.loads((out["hair"] / "strands.json").read_text()) == json.loads((out["bare"] / "strands.json")
+                                                                                .read_text())
+
+
 @pytest.fixture(scope="module")
 def sharp_capture(tmp_path_factory):
     """Two views at 640x480 (lashes ~1 px wide), 16 spp, with their lash-free backgrounds."""

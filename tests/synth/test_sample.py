@@ -137,3 +137,56 @@ def test_meta_holds_the_eye_keypoints_and_they_measure_the_drawn_lid_covers(rend
     lim = eye["limbus"]
     assert lim[:, 0].min() < eye["pupil_centre"][0, 0] < lim[:, 0].max()
     assert lim[:, 1].min() < eye["pupil_centre"][0, 1] < lim[:, 1].max()
+
+
+def _hair_parts(spec):
+    from lashgen.eye import Morphology, build_eye_region
+    from lashgen.model import sample_lashes
+    from lashgen.model.params import LashSetParams
+    from lashgen.synth.sample import _skin_hairs
+
+    eye = build_eye_region(Morphology.from_dict(spec.morphology))
+    lashes = sample_lashes(LashSetParams.from_dict(spec.params), eye, spec.lash_seed)
+    return _skin_hairs(spec, eye, lashes, cull=False), _skin_hairs(spec, eye, lashes)
+
+
+def test_culling_keeps_what_the_camera_sees_and_an_in_frame_brow_as_it_was():
+    from lashgen.camera import Camera, in_frustum
+
+    cfg = tiny_config()
+    spec = draw_spec(cfg, 0, 2)  # seed 0's sample 2: every brow hair has a point in the frame
+    full, cut = _hair_parts(spec)
+    cam = Camera.from_dict(spec.camera)
+    assert in_frustum(full.kinds["brow"]["points"], **cam.view()).any(axis=1).all()
+    for key in ("points", "radii", "melanin"):
+        assert np.array_equal(cut.kinds["brow"][key], full.kinds["brow"][key])
+    # vellus hair below the frame goes; every hair with a point in the frame stays, unchanged
+    pts = full.kinds["vellus"]["points"]
+    kept = {p.tobytes() for p in cut.kinds["vellus"]["points"]}
+    in_frame = in_frustum(pts, **cam.view()).any(axis=1)
+    is_kept = np.array([p.tobytes() in kept for p in pts])
+    assert (is_kept >= in_frame).all() and len(kept) == is_kept.sum() < len(pts)
+    assert np.array_equal(full.kinds["vellus"]["radii"][is_kept], cut.kinds["vellus"]["radii"])
+    assert np.array_equal(full.kinds["vellus"]["melanin"][is_kept], cut.kinds["vellus"]["melanin"])
+
+
+def test_skin_hairs_stay_out_of_the_labels(tmp_path):
+    """A sample rendered with and without its brows and vellus hair: the hairs are in the
+    image's depth but never in the matte, the instances or the classes."""
+    cfg = tiny_config()
+    spec = draw_spec(cfg, 0, 4)
+    bare = draw_spec(cfg, 0, 4)
+    bare.hair = None
+    rows = {name: (render_spec(s, cfg, tmp_path / name), tmp_path / name) for name, s in (("hair", spec),
+                                                                                           ("bare", bare))}
+    lab = {name: {k: read_png(d / r[k]) for k in ("matte", "instances", "classes")} | {"depth": read_exr(d / r["depth"])["Z"]}
+           for name, (r, d) in rows.items()}
+    hair_px = np.abs(lab["hair"]["depth"] - lab["bare"]["depth"]) > 1e-3  # a ray met a hair first
+    assert hair_px.sum() > 20
+    # no label where the hair-free sample has none; elsewhere a hair may only hide a lash
+    # (on this sample none does: its labels were measured equal to the hair-free ones)
+    for key in ("matte", "instances", "classes"):
+        assert (lab["hair"][key][lab["bare"][key] == 0] == 0).all(), key
+    m_hair, m_bare = (lab[n]["matte"].astype(float) / 65535 for n in ("hair", "bare"))
+    assert np.abs(m_hair - m_bare)[~hair_px].mean() < 0.01 and m_hair.sum() <= 1.01 * m_bare.sum()
+    assert set(np.unique(lab["hair"]["instances"])) <= set(np.unique(lab["bare"]["instances"])) | {0}
