@@ -18,7 +18,7 @@ import numpy as np
 
 
 def main():
-    from lashgen.capture.run import capture_individual, capture_look, write_repeats
+    from lashgen.capture.run import capture_hairs, capture_individual, capture_look, write_repeats
     from lashgen.fileio import write_json
     from lashgen.appearance.fit import AppearanceSettings, strand_points, fit_pixel_mask
     from lashgen.model import read_strands
@@ -34,8 +34,11 @@ def main():
     rig = load_rig(cj["rig"])
     w, h = cj["views"][0]["width"], cj["views"][0]["height"]
     cams = rig.cameras_at(w, h, names=[v["name"] for v in cj["views"]])
+    # the capture's brows and vellus hair, when it has them (the same views cull them the same)
+    has_hair = "skin_hair" in json.loads((cap / "truth.json").read_text())
+    hairs = capture_hairs(cj["seed"], region, lashes, cams)[1] if has_hair else None
     scene, _ = build_scene(mi, region, lashes, cams, rig.lights, capture_look(cj["seed"], cj["lash_model"]),
-                           spp=cj["spp"], target=rig.target)
+                           spp=cj["spp"], target=rig.target, skin_hairs=hairs)
     write_repeats(mi, scene, cj["views"], spp=cj["spp"], seed=cj["seed"], scale=cj["exposure_scale"], out=cap,
                   quiet=False)
     write_json(cap / "capture.json", cj)
