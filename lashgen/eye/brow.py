@@ -5,7 +5,9 @@ treat like skin (they hide what lies behind them and are never part of the matte
 instances or the lash parameters).
 
 Geometry is built in the left eye's frame (skinmap.SkinFeatures, mm) on the procedural skin
-mesh and mirrored for a right eye, as region.build_eye_region does. Every hair is a short
+mesh and mirrored for a right eye, as region.build_eye_region does. Given the cameras, only
+the hairs one of them may see are built (``visible_hairs``): the others are dropped after
+their random draws, before the skin lookups that cost most of the time. Every hair is a short
 curved centre line leaving the skin at a low angle and bending back towards it.
 
 Figures (anthropometry.md has none on brows or vellus hair, so each is a choice, set to look
@@ -69,7 +71,6 @@ HAIR_RANGES = {
     "vellus_length": (0.4, 1.5),  # mm, per hair
     "vellus_eumelanin": (0.05, 0.4),  # per hair
 }
-PER_HAIR = ("brow_length", "vellus_length", "vellus_eumelanin")
 DEFAULT_BROW_MELANIN = (2.0, 0.3)  # (eumelanin, pheomelanin) of a brow beside no lashes
 
 
