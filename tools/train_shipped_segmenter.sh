@@ -11,41 +11,50 @@ SYNTH="$PY -m lashgen synth --width 256 --height 192 --spp 8 --workers 1 --quiet
 HERE=$(cd "$(dirname "$0")" && pwd)
 
 if [[ $STAGE == data || $STAGE == all ]]; then
-  # training data: 50 studio samples (default camera ranges, fov 11-15.5 deg) and 40 close-ups
+  # training data: 120 studio samples (default camera ranges, fov 11-15.5 deg) and 80 close-ups
   # (fov 2.5-6 deg: lashes several px wide, the scale of 2048x1536 rig views processed at 1024x768)
-  $SYNTH --n 50 --out $D/wide --seed 1000
-  $SYNTH --n 40 --out $D/zoom --seed 1001 --config $HERE/segmenter/zoom.json
-  # held-out: other seeds, another resolution, other lighting ranges, the capture12 rig's views
-  $PY -m lashgen synth --n 12 --out $D/heldout_studio320 --width 320 --height 240 --spp 8 --seed 5000 --workers 1 --quiet
+  $SYNTH --n 120 --out $D/wide --seed 1000
+  $SYNTH --n 80 --out $D/zoom --seed 1001 --config $HERE/segmenter/zoom.json
+  # and 40 studio samples at 512x384: brows and lid margins at the scale of a 640x480 render,
+  # where a model that saw them only at 256x192 took brow hairs for lashes
+  $PY -m lashgen synth --width 512 --height 384 --spp 8 --workers 1 --quiet --n 40 --out $D/wide512 --seed 1002
+  # held-out: other seeds, other resolutions, other lighting ranges, the capture12 rig's views.
+  # Their truth mattes use 256 label rays a pixel (64 at the rig's sizes): at 320x240 the default
+  # 16-ray matte itself scores only IoU 0.69 at alpha 0.5 against a 256-ray one, most lash
+  # pixels there being partly covered, so a 16-ray truth would cap every model below 0.70.
+  TRUTH="--config $HERE/segmenter/heldout_truth.json"
+  $PY -m lashgen synth --n 12 --out $D/heldout_studio320 --width 320 --height 240 --spp 8 --seed 5000 --workers 1 --quiet $TRUTH
+  $PY -m lashgen synth --n 12 --out $D/heldout_studio640 --width 640 --height 480 --spp 8 --seed 5000 --workers 1 --quiet $TRUTH
   $SYNTH --n 12 --out $D/heldout_light --seed 6000 --config $HERE/segmenter/heldout_lighting.json
   $PY $HERE/segmenter/render_capture12_views.py --out $D/heldout_capture12_1024 --views cam00 cam06 \
-      --width 1024 --height 768 --spp 8 --label-samples 8 --seed 7
+      --width 1024 --height 768 --spp 8 --label-samples 64 --seed 7
   $PY $HERE/segmenter/render_capture12_views.py --out $D/heldout_capture12_2048 --views cam00 cam06 \
-      --width 2048 --height 1536 --spp 8 --label-samples 8 --seed 7
+      --width 2048 --height 1536 --spp 8 --label-samples 64 --seed 7
 fi
 
 if [[ $STAGE == train || $STAGE == all ]]; then
-  # the shipped model: 83 training + 7 held-out samples, 8 random 96x96 crops a step, a 24-minute
-  # budget (the one-cycle schedule follows elapsed time; here it ran 177 epochs, 1944 steps)
-  $PY -m lashgen train-segmenter --data $D/wide:50 --data $D/zoom:40 --out $D/models/lashseg.onnx \
-      --epochs 200 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --max-minutes 24
+  # the shipped model: 221 training + 19 held-out samples, 8 random 96x96 crops a step, 460 epochs
+  # (12 880 steps) or 32 minutes, whichever comes first (the one-cycle schedule follows whichever
+  # is further along, so the run anneals either way; lashseg.json records what it ran: 32 min,
+  # 451 epochs, 12 626 steps on the shared machine)
+  $PY -m lashgen train-segmenter --data $D/wide:120 --data $D/zoom:80 --data $D/wide512:40 \
+      --out $D/models/lashseg.onnx --epochs 460 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --max-minutes 32
 fi
 
 if [[ $STAGE == curve ]]; then
-  # training-set size curve: the same 560 optimiser steps on 14, 28, 56 and 90 samples
-  $PY -m lashgen train-segmenter --data $D/wide:8 --data $D/zoom:6 --out $D/models/curve14.onnx \
-      --epochs 280 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --quiet &
-  $PY -m lashgen train-segmenter --data $D/wide:16 --data $D/zoom:12 --out $D/models/curve28.onnx \
-      --epochs 140 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --quiet &
-  $PY -m lashgen train-segmenter --data $D/wide:32 --data $D/zoom:24 --out $D/models/curve56.onnx \
-      --epochs 80 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --quiet &
-  $PY -m lashgen train-segmenter --data $D/wide:50 --data $D/zoom:40 --out $D/models/curve90.onnx \
-      --epochs 51 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --quiet &
+  # training-set size curve: the same ~4000 optimiser steps on 50, 100 and 200 samples (3/5 studio,
+  # 2/5 close-ups; 256x192 only)
+  $PY -m lashgen train-segmenter --data $D/wide:30 --data $D/zoom:20 --out $D/models/curve50.onnx \
+      --epochs 667 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --quiet &
+  $PY -m lashgen train-segmenter --data $D/wide:60 --data $D/zoom:40 --out $D/models/curve100.onnx \
+      --epochs 334 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --quiet &
+  $PY -m lashgen train-segmenter --data $D/wide:120 --data $D/zoom:80 --out $D/models/curve200.onnx \
+      --epochs 174 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --quiet &
   wait
 fi
 
 if [[ $STAGE == eval || $STAGE == all ]]; then
-  HELD="$D/heldout_studio320 $D/heldout_light $D/heldout_capture12_1024 $D/heldout_capture12_2048"
+  HELD="$D/heldout_studio320 $D/heldout_studio640 $D/heldout_light $D/heldout_capture12_1024 $D/heldout_capture12_2048"
   $PY -m lashgen eval-segmenter $D/models/lashseg.onnx $HELD --json $D/eval_lashseg.json
   $PY $HERE/segmenter/gabor_baseline.py --calibrate $D/wide $D/zoom --calibrate-limit 12 --data $HELD \
       --json $D/eval_gabor.json
