@@ -24,7 +24,7 @@ shared machine, prefer the load-independent figures (RMSE at a given spp, CPU-se
     python tools/bench_synth.py memory [--sizes 50 500]
     python tools/bench_synth.py profile [--k 4]
     python tools/bench_synth.py quality [--k 8] [--width 320 --height 240] [--ref-spp 1024]
-    python tools/bench_synth.py scaling [--k 6] [--width 320 --height 240 --spp 16]
+    python tools/bench_synth.py scaling [--k 12] [--width 320 --height 240 --spp 16]
     python tools/bench_synth.py sizes DIR
 """
 
@@ -394,10 +394,11 @@ if a["backend"] == "ray":
         cluster.add_node(num_cpus=c)
     ray.init(address=cluster.address, log_to_driver=False)
 cfg = defaults(); cfg["image"].update(width=a["width"], height=a["height"], spp=a["spp"])
-assigned, overhead, real_write = {}, [], runner._write
+assigned, overhead, written, real_write = {}, [], [], runner._write
 
 def write(out_dir, sample):  # dispatch overhead: assignment to written row, minus the worker's own time
     real_write(out_dir, sample)
+    written.append(time.perf_counter())
     if sample.index >= a["workers"]:  # the first sample of each worker also waits for its start-up
         overhead.append(time.perf_counter() - assigned[sample.index] - sample.seconds)
 
@@ -406,52 +407,53 @@ def event(kind, index, pid):
         assigned[index] = time.perf_counter()
 
 runner._write = write
-times = []
-for n in (a["workers"], a["k"]):
-    overhead.clear()
-    t = time.perf_counter()
-    runner.run_synth(cfg, n=n, out_dir=tempfile.mkdtemp(), quiet=True, backend=a["backend"], workers=a["workers"],
-                     cpus_per_worker=a.get("cpus_per_worker"), on_event=event,
-                     log=lambda m: print(f"{time.strftime('%H:%M:%S')} {m.strip()}", file=sys.stderr, flush=True))
-    times.append(time.perf_counter() - t)
-print(json.dumps({"times": times, "overhead": statistics.median(overhead) if overhead else float("nan")}))
+t = time.perf_counter()
+runner.run_synth(cfg, n=a["k"], out_dir=tempfile.mkdtemp(), quiet=True, backend=a["backend"], workers=a["workers"],
+                 cpus_per_worker=a.get("cpus_per_worker"), on_event=event,
+                 log=lambda m: print(f"{time.strftime('%H:%M:%S')} {m.strip()}", file=sys.stderr, flush=True))
+total = time.perf_counter() - t
+w = a["workers"]
+# steady state: the rows after the first w (every worker started and compiled by then)
+steady = (len(written) - w) / (written[-1] - written[w - 1]) * 60.0
+print(json.dumps({"total": total, "steady": steady, "overhead": statistics.median(overhead) if overhead else float("nan")}))
 if a["backend"] == "ray":
     ray.shutdown(); cluster.shutdown()
 '''
 
 
 def scaling(args):
-    """Steady-state images/min, (time of k samples - time of one round of w samples) / (k - w),
-    and the dispatch overhead per sample (assignment to written row minus the worker's own
-    render-and-encode time: the part a backend adds, little affected by the machine's load)."""
+    """Images/min of the same k samples (indices 0 .. k-1) under each setup, one fresh
+    process per run: end to end (start-up included) and steady (the rows written after each
+    worker's first, over the time they took), and the dispatch overhead per sample
+    (assignment to written row minus the worker's own render-and-encode time: the part a
+    backend adds, little affected by the machine's load). Setups alternate round by round;
+    medians over the rounds."""
     def run(backend, w, head=2, more=(), c=None):
         r = subprocess.run([sys.executable, "-c", SCALING_CODE, json.dumps(
             {**vars(args), "backend": backend, "head_cpus": head, "more_nodes": list(more), "workers": w,
              "cpus_per_worker": c})], check=True, stdout=subprocess.PIPE, text=True)
         return json.loads(r.stdout.strip().splitlines()[-1])
 
-    setups = [("local, 1 worker x 2 threads", lambda: run("local", 1), 1),
-              ("ray, one 2-CPU node, 1 worker x 2 CPUs", lambda: run("ray", 1, c=2), 1),
-              ("local, 2 workers x 1 thread", lambda: run("local", 2), 2),
-              ("ray, one 2-CPU node, 2 workers x 1 CPU", lambda: run("ray", 2, c=1), 2),
-              ("ray, two 1-CPU nodes, 2 workers x 1 CPU", lambda: run("ray", 2, head=1, more=[1], c=1), 2)]
+    setups = [("local, 1 worker x 2 threads", lambda: run("local", 1)),
+              ("ray, one 2-CPU node, 1 worker x 2 CPUs", lambda: run("ray", 1, c=2)),
+              ("local, 2 workers x 1 thread", lambda: run("local", 2)),
+              ("ray, one 2-CPU node, 2 workers x 1 CPU", lambda: run("ray", 2, c=1)),
+              ("ray, two 1-CPU nodes, 2 workers x 1 CPU", lambda: run("ray", 2, head=1, more=[1], c=1))]
     print(f"{args.width}x{args.height}, {args.spp} spp, k={args.k}, {args.repeats} round(s), setups alternate")
-    results = {name: [] for name, _, _ in setups}
+    results = {name: [] for name, _ in setups}
     for rnd in range(args.repeats):
-        for name, fn, w in setups:
+        for name, fn in setups:
             l0 = load()
             r = fn()
-            t1, tk = r["times"]
-            per = (tk - t1) / (args.k - w)
-            results[name].append((60.0 / per, r["overhead"], per))
-            print(f"  round {rnd + 1}: {name}: {60.0 / per:.2f} images/min steady ({tk:.0f} s for {args.k}), "
-                  f"dispatch overhead {1000 * r['overhead']:.0f} ms per sample [{l0}]", flush=True)
-    base = statistics.median(x[0] for x in results[setups[0][0]])
-    for name, _, _ in setups:
-        m = statistics.median(x[0] for x in results[name])
-        o = statistics.median(x[1] for x in results[name])
-        print(f"{name:42s} median {m:.2f} images/min, {m / base:.3f}x local 1 worker; dispatch overhead "
-              f"{1000 * o:.0f} ms per sample")
+            results[name].append((60.0 * args.k / r["total"], r["steady"], r["overhead"]))
+            print(f"  round {rnd + 1}: {name}: {60.0 * args.k / r['total']:.2f} images/min end to end "
+                  f"({r['total']:.0f} s for {args.k}), {r['steady']:.2f} steady, dispatch overhead "
+                  f"{1000 * r['overhead']:.0f} ms per sample [{l0}]", flush=True)
+    base = [statistics.median(x[i] for x in results[setups[0][0]]) for i in (0, 1)]
+    for name, _ in setups:
+        e, st, o = (statistics.median(x[i] for x in results[name]) for i in (0, 1, 2))
+        print(f"{name:42s} median {e:.2f} images/min end to end ({e / base[0]:.3f}x local 1 worker), "
+              f"{st:.2f} steady ({st / base[1]:.3f}x); dispatch overhead {1000 * o:.0f} ms per sample")
 
 
 def sizes(args):
@@ -521,7 +523,7 @@ def main():
     args.height = args.height or small[1]
     args.spp = args.spp or small[2]
     args.repeats = args.repeats or {"quality": 3}.get(args.what, 1)
-    args.k = args.k or {"throughput": 20, "quality": 8, "profile": 4}.get(args.what, 6)
+    args.k = args.k or {"throughput": 20, "quality": 8, "profile": 4, "scaling": 12}.get(args.what, 6)
     {"overhead": overhead, "throughput": throughput, "memory": memory, "profile": profile, "quality": quality,
      "scaling": scaling, "sizes": sizes}[args.what](args)
 

@@ -280,37 +280,82 @@ def lid_margin_blend(skin, look):
             "bsdf_0": skin, "bsdf_1": margin}
 
 
-def mesh_shape(mi, mesh, bsdf):
-    """A mitsuba Mesh from a lashgen Mesh (angle-weighted vertex normals; uv if present)."""
+def mesh_shape(mi, mesh, bsdf, *, faces=None, normals=None, name=None):
+    """A mitsuba Mesh from a lashgen Mesh (angle-weighted vertex normals; uv if present).
+    ``faces`` (bool mask or indices) keeps only those faces, with only the vertices they use;
+    ``normals`` (n, 3) are the whole mesh's vertex normals (so that the pieces of one mesh
+    shade without a seam where they meet)."""
+    vertices, tris, uv = mesh.vertices, mesh.faces, mesh.uv
+    attributes = dict(getattr(mesh, "attributes", {}))
+    normals = vertex_normals(vertices, tris) if normals is None else np.asarray(normals, dtype=np.float32)
+    if faces is not None:
+        tris = tris[faces]
+        used, tris = np.unique(tris, return_inverse=True)
+        tris = tris.reshape(-1, 3)
+        vertices, normals = vertices[used], normals[used]
+        uv = None if uv is None else uv[used]
+        attributes = {k: np.asarray(a)[used] for k, a in attributes.items()}
     props = mi.Properties()
     props["bsdf"] = mi.load_dict(bsdf) if isinstance(bsdf, dict) else bsdf
-    has_uv = mesh.uv is not None
-    m = mi.Mesh(mesh.name, len(mesh.vertices), len(mesh.faces), props=props, has_vertex_normals=True,
+    has_uv = uv is not None
+    m = mi.Mesh(name or mesh.name, len(vertices), len(tris), props=props, has_vertex_normals=True,
                 has_vertex_texcoords=has_uv)
     params = mi.traverse(m)
-    params["vertex_positions"] = np.ravel(mesh.vertices.astype(np.float32))
-    params["faces"] = np.ravel(mesh.faces.astype(np.uint32))
+    params["vertex_positions"] = np.ravel(vertices.astype(np.float32))
+    params["faces"] = np.ravel(tris.astype(np.uint32))
     if has_uv:
-        params["vertex_texcoords"] = np.ravel(mesh.uv.astype(np.float32))
-    params["vertex_normals"] = np.ravel(vertex_normals(mesh.vertices, mesh.faces))
-    for name, values in getattr(mesh, "attributes", {}).items():
+        params["vertex_texcoords"] = np.ravel(uv.astype(np.float32))
+    params["vertex_normals"] = np.ravel(normals)
+    for name, values in attributes.items():
         m.add_attribute(f"vertex_{name}", 1, np.ravel(np.asarray(values, dtype=np.float32)))
     params.update()
     return m
 
 
+def _blend_pieces(mi, mesh, key, weight, plain, blend_of):
+    """Shapes of a mesh whose material blends ``plain`` (a loaded BSDF) into another by a
+    per-vertex ``weight``: a blend evaluates both of its BSDFs wherever it is hit, so only
+    the faces with a vertex of weight > 0 get it (shape ``<key>_<attribute>``); the others
+    get ``plain`` alone, which is what the blend gives there. The pieces share the whole
+    mesh's vertex normals, so they shade without a seam where they meet."""
+    name, w = weight
+    touched = (np.asarray(w, dtype=np.float64)[mesh.faces] > 0).any(axis=1)
+    if not touched.any():
+        return {key: mesh_shape(mi, mesh, plain)}
+    if touched.all():
+        return {key: mesh_shape(mi, mesh, blend_of(plain))}
+    normals = vertex_normals(mesh.vertices, mesh.faces)
+    return {key: mesh_shape(mi, mesh, plain, faces=~touched, normals=normals),
+            f"{key}_{name}": mesh_shape(mi, mesh, blend_of(plain), faces=touched, normals=normals,
+                                        name=f"{mesh.name}_{name}")}
+
+
 def load_eye_shapes(mi, eye, look):
     """The eye region's meshes as loaded Mitsuba shapes with their materials, keyed by the
-    scene ids ``build_scene`` gives them (``eye_<mesh name>``)."""
+    scene ids ``build_scene`` gives them (``eye_<mesh name>``; the skin's lid margins and the
+    conjunctiva's caruncle, which blend two BSDFs, are their own pieces: _blend_pieces)."""
     mats = material_dicts(mi, look, eye=eye)
+    loaded = {}  # one instance of each plain BSDF (its textures once) for every mesh using it
+
+    def plain(material):
+        if material not in loaded:
+            loaded[material] = mi.load_dict(mats[material])
+        return loaded[material]
+
     shapes = {}
     for name, mesh in eye.meshes.items():
-        bsdf = mats.get(mesh.material)
-        if bsdf is None:
+        if mesh.material not in mats:
             raise LashgenError(f"eye mesh {name!r}: unknown material {mesh.material!r}")
-        if mesh.material == "skin" and "margin" in getattr(mesh, "attributes", {}):
-            bsdf = lid_margin_blend(bsdf, look)
-        shapes[f"eye_{name}"] = mesh_shape(mi, mesh, bsdf)
+        attributes = getattr(mesh, "attributes", {})
+        key = f"eye_{name}"
+        if mesh.material == "skin" and "margin" in attributes:
+            shapes.update(_blend_pieces(mi, mesh, key, ("margin", attributes["margin"]), plain("skin"),
+                                        lambda skin: lid_margin_blend(skin, look)))
+        elif mesh.material == "conjunctiva" and "caruncle" in attributes:
+            shapes.update(_blend_pieces(mi, mesh, key, ("caruncle", attributes["caruncle"]), plain("sclera"),
+                                        lambda sclera: dict(mats["conjunctiva"], bsdf_0=sclera)))
+        else:
+            shapes[key] = mesh_shape(mi, mesh, plain(mesh.material))
     return shapes
 
 

@@ -1,6 +1,7 @@
 """CLI sub-commands of the data export and the segmenter: export-dataset, train-segmenter,
 segment, eval-segmenter (``register(sub, eye_help)`` is called from lashgen.cli)."""
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -20,11 +21,18 @@ def cmd_train_segmenter(args):
 
     s = TrainSettings(data=args.data, out=args.out, epochs=args.epochs, size=args.size, batch=args.batch,
                       lr=args.lr, device=args.device, seed=args.seed, limit=args.limit, max_minutes=args.max_minutes,
-                      threads=args.threads, quiet=args.quiet)
+                      threads=args.threads, quiet=args.quiet, widths=args.widths, stem_depth=args.stem_depth)
     record, _ = train(s)
     print(f"wrote {args.out} ({record['parameters']} parameters, {record['train_samples']} training samples, "
           f"best held-out loss {record['best_held_out_loss']:.4f}, {record['minutes']:.1f} min)", file=sys.stderr)
     return 0
+
+
+def _widths(text):
+    try:
+        return tuple(int(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated integers, e.g. 8,16,32,48,64") from None
 
 
 def _inputs(paths):
@@ -100,6 +108,9 @@ def register(sub, eye_help):
     sp.add_argument("--max-minutes", type=float, default=0.0, help="stop after this many minutes (0 = no limit)")
     sp.add_argument("--threads", type=int, default=0, help="torch CPU threads (0 = torch's default)")
     sp.add_argument("--quiet", action="store_true", help="no progress bar")
+    sp.add_argument("--widths", type=_widths, default=(8, 16, 32, 48, 64),
+                    help="channels of the 5 stages, comma-separated (default 8,16,32,48,64)")
+    sp.add_argument("--stem-depth", type=int, default=1, help="conv blocks at full resolution (default 1)")
     sp.set_defaults(func=cmd_train_segmenter)
 
     sp = sub.add_parser("segment", help="lash alpha of images or a capture's views with an ONNX segmenter "

@@ -21,13 +21,14 @@ def _block(cin, cout, *, stride=1):
 class LashNet(nn.Module):
     """(n, 3, h, w) sRGB in [0, 1] -> (n, 1, h, w) alpha in [0, 1]; h, w multiples of 16."""
 
-    def __init__(self, widths=WIDTHS):
+    def __init__(self, widths=WIDTHS, stem_depth=1):
         super().__init__()
         w = tuple(int(x) for x in widths)
         if len(w) != 5:
             raise ValueError(f"widths: expected 5 channel counts, got {widths}")
         self.widths = w
-        self.stem = _block(3, w[0])
+        # more than one full-resolution conv sees a one-pixel lash before the first downsampling
+        self.stem = nn.Sequential(_block(3, w[0]), *(_block(w[0], w[0]) for _ in range(int(stem_depth) - 1)))
         self.down = nn.ModuleList(nn.Sequential(_block(w[i], w[i + 1], stride=2), _block(w[i + 1], w[i + 1]))
                                   for i in range(4))
         self.up = nn.ModuleList(_block(w[i] + w[i + 1], w[i]) for i in range(4))

@@ -42,6 +42,7 @@ class TrainSettings:
     threads: int = 0                # torch CPU threads (0 = torch's default)
     quiet: bool = False
     widths: tuple = field(default=(8, 16, 32, 48, 64))
+    stem_depth: int = 1             # full-resolution conv blocks before the first downsampling
 
     def __post_init__(self):
         if not self.data:
@@ -49,7 +50,9 @@ class TrainSettings:
         checks = [("epochs", self.epochs >= 1, ">= 1"), ("size", self.size >= 32 and self.size % 16 == 0,
                   "a multiple of 16, >= 32"), ("batch", self.batch >= 1, ">= 1"), ("lr", 0 < self.lr <= 1, "in (0, 1]"),
                   ("val_fraction", 0 < self.val_fraction < 0.5, "in (0, 0.5)"), ("limit", self.limit >= 0, ">= 0"),
-                  ("max_minutes", self.max_minutes >= 0, ">= 0"), ("device", self.device in DEVICES,
+                  ("max_minutes", self.max_minutes >= 0, ">= 0"),
+                  ("widths", len(self.widths) == 5 and all(int(x) >= 1 for x in self.widths), "5 channel counts >= 1"),
+                  ("stem_depth", 1 <= self.stem_depth <= 4, "in 1..4"), ("device", self.device in DEVICES,
                   f"one of {', '.join(DEVICES)}")]
         for name, ok, allowed in checks:
             if not ok:
@@ -178,7 +181,7 @@ def train(settings):
     rng = np.random.default_rng([s.seed, 0])
     tr, va = split_samples(len(items), s.val_fraction, rng)
     dev = torch.device(s.device)
-    model = LashNet(s.widths).to(dev)
+    model = LashNet(s.widths, s.stem_depth).to(dev)
     opt = torch.optim.AdamW(model.parameters(), lr=s.lr, weight_decay=1e-4)
     steps_per_epoch = max(1, math.ceil(len(tr) / s.batch))
     total_steps = s.epochs * steps_per_epoch

@@ -185,3 +185,39 @@ def test_power_light_sampling_picks_lights_by_their_share_and_keeps_the_image(mi
                                light_sampling=sampling)
         means.append(np.asarray(mi.render(scene, spp=16, seed=2)).mean(axis=(0, 1)))
     assert np.allclose(means[0], means[1], rtol=0.02), means
+
+
+def test_blended_materials_are_split_off_the_faces_that_need_them_and_keep_the_image(mi, eye, lashes, studio,
+                                                                                      small_scene, monkeypatch):
+    import lashgen.render.scene as scene_module
+    from lashgen.render.scene import load_eye_shapes, mesh_shape
+
+    skin = eye.meshes["skin"]
+    margin = np.asarray(skin.attributes["margin"])
+    shapes = load_eye_shapes(mi, eye, Look())
+    plain, blended = shapes["eye_skin"], shapes["eye_skin_margin"]
+    touched = (margin[skin.faces] > 0).any(axis=1)
+    assert plain.face_count() + blended.face_count() == len(skin.faces)
+    assert blended.face_count() == touched.sum() < 0.5 * len(skin.faces)
+    assert plain.bsdf().class_name() != "BlendBSDF" and blended.bsdf().class_name() == "BlendBSDF"
+    # the pieces carry the whole mesh's normals: no shading seam where they meet
+    normals = vertex_normals(skin.vertices, skin.faces)
+    p = mi.traverse(plain)
+    used = np.unique(skin.faces[~touched])  # the piece's vertices, in the order it keeps them
+    assert np.allclose(np.asarray(p["vertex_positions"]).reshape(-1, 3), skin.vertices[used], atol=1e-4)
+    assert np.allclose(np.asarray(p["vertex_normals"]).reshape(-1, 3), normals[used], atol=1e-6)
+    # the same expected image as the whole skin under the blend (weight 0 gives the skin BSDF)
+    cam = small_scene[2]
+
+    def whole(mi_, eye_, look):
+        mats = scene_module.material_dicts(mi_, look, eye=eye_)
+        return {f"eye_{n}": mesh_shape(mi_, m, scene_module.lid_margin_blend(mats["skin"], look)
+                                       if m.material == "skin" else mats[m.material])
+                for n, m in eye_.meshes.items()}
+
+    means = []
+    for loader in (load_eye_shapes, whole):
+        monkeypatch.setattr(scene_module, "load_eye_shapes", loader)
+        scene, _ = build_scene(mi, eye, lashes, [cam], studio.lights, Look(), spp=8, target=studio.target)
+        means.append(np.asarray(mi.render(scene, spp=16, seed=2)).mean(axis=(0, 1)))
+    assert np.allclose(means[0], means[1], rtol=0.02), means

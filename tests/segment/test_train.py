@@ -50,9 +50,21 @@ def test_loss_is_zero_for_a_perfect_prediction():
 def test_bad_settings_are_one_line_errors(tmp_path):
     from lashgen.segment.train import TrainSettings
 
-    for kw, word in ((dict(size=100), "--size"), (dict(device="tpu"), "--device"), (dict(data=[]), "--data")):
+    for kw, word in ((dict(size=100), "--size"), (dict(device="tpu"), "--device"), (dict(data=[]), "--data"),
+                     (dict(widths=(8, 16)), "--widths"), (dict(stem_depth=0), "--stem-depth")):
         args = dict(data=[str(tmp_path)], out=str(tmp_path / "m.onnx"))
         args.update(kw)
         with pytest.raises(LashgenError, match=word) as e:
             TrainSettings(**args)
         assert "\n" not in str(e.value)
+
+
+def test_a_deeper_stem_adds_full_resolution_blocks_and_keeps_the_shape():
+    from lashgen.segment.net import LashNet, n_params
+
+    thin, deep = LashNet((4, 8, 8, 8, 8)), LashNet((4, 8, 8, 8, 8), stem_depth=3)
+    assert len(deep.stem) == 3 and len(thin.stem) == 1
+    # each extra block is one 3x3 conv of 4 -> 4 channels and its batch norm
+    assert n_params(deep) - n_params(thin) == 2 * (4 * 4 * 9 + 2 * 4)
+    out = deep.eval()(torch.rand(1, 3, 32, 48))
+    assert out.shape == (1, 1, 32, 48) and 0 <= float(out.min()) and float(out.max()) <= 1
