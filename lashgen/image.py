@@ -16,6 +16,24 @@ def luminance(rgb):
     return rgb[..., 0] * 0.2126 + rgb[..., 1] * 0.7152 + rgb[..., 2] * 0.0722
 
 
+def fill_nonfinite(image):
+    """(image, count): a copy of an (h, w, c) render whose non-finite pixels (a NaN or inf
+    sample poisons its pixel, and through the exposure every pixel) hold the mean of their
+    finite 3x3 neighbours (0 where none is finite), and how many pixels were filled."""
+    img = np.asarray(image, dtype=np.float32)
+    bad = ~np.isfinite(img).all(axis=-1)
+    count = int(bad.sum())
+    if not count:
+        return img, 0
+    good = (~bad).astype(np.float32)
+    values = np.where(bad[..., None], 0.0, img).astype(np.float32)
+    box = lambda a: cv2.boxFilter(a, -1, (3, 3), normalize=False, borderType=cv2.BORDER_CONSTANT)
+    total, weight = box(values), box(good)
+    weight = weight[..., None] if weight.ndim == 2 else weight
+    fill = np.where(weight > 0, total / np.maximum(weight, 1.0), 0.0)
+    return np.where(bad[..., None], fill, img).astype(np.float32), count
+
+
 def auto_exposure(linear, *, percentile=99.0, target=0.85):
     """Scale so that the given luminance percentile lands at ``target`` (a camera's
     highlight-weighted auto exposure; specular highlights may still clip)."""

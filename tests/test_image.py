@@ -88,3 +88,21 @@ def test_sensor_noise_is_unbiased_poisson_gaussian():
     assert noisy.std() == pytest.approx(expected_sd, rel=0.02)
     dark = add_sensor_noise(np.zeros((100, 100, 3)), rng)
     assert dark.min() >= 0.0  # clipped at black
+
+
+def test_non_finite_pixels_take_their_finite_neighbours_mean():
+    from lashgen.image import fill_nonfinite
+
+    img = np.ones((6, 7, 3), np.float32)
+    img[2, 3] = [np.nan, 1.0, 1.0]
+    img[0, 0] = np.inf
+    img[4:6, 5:7] = 2.0
+    img[5, 6] = np.nan
+    out, count = fill_nonfinite(img)
+    assert count == 3 and np.isfinite(out).all()
+    assert np.allclose(out[2, 3], 1.0) and np.allclose(out[0, 0], 1.0)
+    assert np.allclose(out[5, 6], (2.0 * 3) / 3)  # its three finite neighbours are all 2
+    untouched = np.isfinite(img).all(axis=-1)
+    assert np.array_equal(out[untouched], img[untouched])
+    same, none = fill_nonfinite(np.zeros((2, 2, 3), np.float32))
+    assert none == 0 and np.array_equal(same, np.zeros((2, 2, 3)))

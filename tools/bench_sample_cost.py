@@ -8,7 +8,8 @@ rendered ``--repeats`` times by each side (alternating which side goes first) an
 fastest of a side's repeats is its time for that sample (other jobs only ever add time).
 
     python tools/bench_sample_cost.py --before /path/to/old/checkout --after . \\
-        --k 6 --spp 42 [--width 640 --height 480] [--threads 1] [--repeats 2]
+        --k 6 --spp 42 [--width 640 --height 480] [--threads 1] [--repeats 2] \\
+        [--sampler multijitter] [--after-config JSON]
 
 Prints, per sample, both sides' seconds of ``encode_sample`` (everything a worker does:
 geometry, scene, path tracing, labels, keypoints, encoding; not the driver's file writes)
@@ -31,6 +32,8 @@ from lashgen.synth.config import defaults
 from lashgen.synth.sample import draw_spec, encode_sample
 cfg = defaults()
 cfg["image"].update(json.loads(sys.argv[1]))
+for section, values in json.loads(sys.argv[3]).items():  # the side's config overrides
+    cfg[section].update(values)
 seed = int(sys.argv[2])
 scratch = tempfile.mkdtemp(prefix="lashgen-cost-")
 for line in sys.stdin:
@@ -43,9 +46,10 @@ for line in sys.stdin:
 class Side:
     """One checkout's rendering process."""
 
-    def __init__(self, root, image, seed, threads):
+    def __init__(self, root, image, seed, threads, overrides=None):
         env = dict(os.environ, PYTHONPATH=os.path.abspath(root), LASHGEN_THREADS=str(threads))
-        self.proc = subprocess.Popen([sys.executable, "-c", CHILD, json.dumps(image), str(seed)], env=env,
+        self.proc = subprocess.Popen([sys.executable, "-c", CHILD, json.dumps(image), str(seed),
+                                      json.dumps(overrides or {})], env=env,
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                                      cwd=tempfile.gettempdir())
 
@@ -78,10 +82,15 @@ def main(argv=None):
     ap.add_argument("--sampler", default=None, help="the same RGB sampler for both sides (default: each side's own)")
     ap.add_argument("--threads", type=int, default=1, help="render threads of each side")
     ap.add_argument("--repeats", type=int, default=2, help="renders of each sample by each side")
+    ap.add_argument("--after-config", type=json.loads, default=None,
+                    help='synth config overrides of the measured side, JSON by section, e.g. '
+                         '\'{"lighting": {"kinds": {"rig": 1, "environment": 0, "window": 0, "ring": 0}}}\'')
     ap.add_argument("--json", default=None, help="also write every timing here")
     a = ap.parse_args(argv)
     image = {"width": a.width, "height": a.height, "spp": a.spp, **({"sampler": a.sampler} if a.sampler else {})}
-    sides = {"before": Side(a.before, image, a.seed, a.threads), "after": Side(a.after, image, a.seed, a.threads)}
+    sides = {"before": Side(a.before, image, a.seed, a.threads), "after": Side(a.after, image, a.seed, a.threads, a.after_config)}
+    if a.after_config:
+        print(f"measured side's config overrides: {json.dumps(a.after_config)}")
     print(f"load average at start {load():.2f}; {a.width}x{a.height}, {a.spp} spp, {a.threads} thread(s), "
           f"sampler {a.sampler or 'of each side'}, {a.repeats} repeats, samples 0-{a.k - 1} of seed {a.seed}", flush=True)
     for s in sides.values():

@@ -10,6 +10,7 @@ the normals carry most of the guides' information; docs/performance.md measures 
 import numpy as np
 
 from lashgen.errors import LashgenError
+from lashgen.image import fill_nonfinite
 
 GUIDES = "albedo:albedo,normal:sh_normal"
 DENOISE_MODES = ("off", "color", "guided")
@@ -58,11 +59,13 @@ def render_rgb(mi, scene, *, spp, seed, denoise_mode="off", max_depth=8, rr_dept
     if denoise_mode not in DENOISE_MODES:
         raise LashgenError(f"denoise {denoise_mode!r}: not one of {', '.join(DENOISE_MODES)}")
     if denoise_mode == "off":
-        return np.asarray(mi.render(scene, sensor=sensor, spp=spp, seed=seed), dtype=np.float32)
+        # a rare NaN sample (the skin's BSDFs at grazing angles) would spoil the exposure of
+        # the whole image: such pixels take their neighbours' mean
+        return fill_nonfinite(mi.render(scene, sensor=sensor, spp=spp, seed=seed))[0]
     require_oidn()
     path = {"type": "path", "max_depth": int(max_depth), "rr_depth": int(rr_depth)}
     if denoise_mode == "color":
         img = mi.render(scene, sensor=sensor, spp=spp, seed=seed, integrator=mi.load_dict(path))
-        return denoise(np.asarray(img, dtype=np.float32))
+        return denoise(fill_nonfinite(img)[0])
     img = mi.render(scene, sensor=sensor, spp=spp, seed=seed, integrator=mi.load_dict(guided_integrator(path)))
-    return denoise(*split_guided(img))
+    return denoise(*split_guided(fill_nonfinite(img)[0]))
