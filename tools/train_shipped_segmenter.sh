@@ -33,12 +33,14 @@ if [[ $STAGE == data || $STAGE == all ]]; then
 fi
 
 if [[ $STAGE == train || $STAGE == all ]]; then
-  # the shipped model: 221 training + 19 held-out samples, 8 random 96x96 crops a step, 460 epochs
-  # (12 880 steps) or 32 minutes, whichever comes first (the one-cycle schedule follows whichever
-  # is further along, so the run anneals either way; lashseg.json records what it ran: 32 min,
-  # 451 epochs, 12 626 steps on the shared machine)
+  # the shipped model: 221 training + 19 held-out samples, 8 random 96x96 crops a step, a U-Net of
+  # widths 16-32-48-64-96 with two full-resolution blocks (0.43 M parameters), 1400 epochs or 75
+  # minutes, whichever comes first (the one-cycle schedule follows whichever is further along, so
+  # the run anneals either way; lashseg.json records what it ran: 75 min, 627 epochs, 17 529
+  # steps on one core while the other ran renders)
   $PY -m lashgen train-segmenter --data $D/wide:120 --data $D/zoom:80 --data $D/wide512:40 \
-      --out $D/models/lashseg.onnx --epochs 460 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --max-minutes 32
+      --out $D/models/lashseg.onnx --epochs 1400 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 \
+      --widths 16,32,48,64,96 --stem-depth 2 --max-minutes 75
 fi
 
 if [[ $STAGE == curve ]]; then
