@@ -28,8 +28,7 @@ def fill_nonfinite(image):
     good = (~bad).astype(np.float32)
     values = np.where(bad[..., None], 0.0, img).astype(np.float32)
     box = lambda a: cv2.boxFilter(a, -1, (3, 3), normalize=False, borderType=cv2.BORDER_CONSTANT)
-    total, weight = box(values), box(good)
-    weight = weight[..., None] if weight.ndim == 2 else weight
+    total, weight = box(values), box(good)[..., None]
     fill = np.where(weight > 0, total / np.maximum(weight, 1.0), 0.0)
     return np.where(bad[..., None], fill, img).astype(np.float32), count
 

@@ -104,11 +104,11 @@ def write_repeats(mi, scene, views, *, spp, seed, scale, out, quiet=True):
     """views/<cam>.repeat.exr: every view rendered again with another seed (same scene,
     exposure and spp), recorded in its View as ``repeat_file``."""
     from lashgen.image import write_exr
+    from lashgen.render.denoise import render_rgb
 
     t0 = time.time()
     for i, view in enumerate(views):
-        linear = np.asarray(mi.render(scene, sensor=i, spp=spp, seed=render_seed(seed, "capture.repeat", i)),
-                            dtype=np.float32)
+        linear = render_rgb(mi, scene, sensor=i, spp=spp, seed=render_seed(seed, "capture.repeat", i))
         write_exr(out / "views" / f"{view.name}.repeat.exr", {"RGB": linear * scale})
         view.repeat_file = f"views/{view.name}.repeat.exr"
         if not quiet:
@@ -127,6 +127,7 @@ def run_capture(out_dir, *, seed=0, resolution=None, spp=16, lash_model="hair", 
     from lashgen.model import Strands, write_strands
     from lashgen.render.backend import mitsuba
     from lashgen.image import auto_exposure, to_png8, write_exr, write_png
+    from lashgen.render.denoise import render_rgb
     from lashgen.render.rigs import load_rig
     from lashgen.render.scene import build_scene
 
@@ -146,8 +147,7 @@ def run_capture(out_dir, *, seed=0, resolution=None, spp=16, lash_model="hair", 
     view_rows, scale = [], None
     t0 = time.time()
     for i, cam in enumerate(cams):
-        linear = np.asarray(mi.render(scene, sensor=i, spp=spp, seed=render_seed(seed, "capture.photo", i)),
-                            dtype=np.float32)
+        linear = render_rgb(mi, scene, sensor=i, spp=spp, seed=render_seed(seed, "capture.photo", i))
         if scale is None:  # one exposure for the whole rig, set on the first view
             scale = auto_exposure(linear)
         img = linear * scale

@@ -312,22 +312,22 @@ def mesh_shape(mi, mesh, bsdf, *, faces=None, normals=None, name=None):
     return m
 
 
-def _blend_pieces(mi, mesh, key, weight, plain, blend_of):
-    """Shapes of a mesh whose material blends ``plain`` (a loaded BSDF) into another by a
-    per-vertex ``weight``: a blend evaluates both of its BSDFs wherever it is hit, so only
-    the faces with a vertex of weight > 0 get it (shape ``<key>_<attribute>``); the others
-    get ``plain`` alone, which is what the blend gives there. The pieces share the whole
-    mesh's vertex normals, so they shade without a seam where they meet."""
-    name, w = weight
-    touched = (np.asarray(w, dtype=np.float64)[mesh.faces] > 0).any(axis=1)
+def _blend_pieces(mi, mesh, key, attribute, plain, blend_of):
+    """Shapes of a mesh whose material blends ``plain`` (a loaded BSDF) into another by the
+    per-vertex weight ``mesh.attributes[attribute]``: a blend evaluates both of its BSDFs
+    wherever it is hit, so only the faces with a vertex of weight > 0 get it (shape
+    ``<key>_<attribute>``); the others get ``plain`` alone, which is what the blend gives
+    there. The pieces share the whole mesh's vertex normals, so they shade without a seam
+    where they meet."""
+    touched = (np.asarray(mesh.attributes[attribute], dtype=np.float64)[mesh.faces] > 0).any(axis=1)
     if not touched.any():
         return {key: mesh_shape(mi, mesh, plain)}
     if touched.all():
         return {key: mesh_shape(mi, mesh, blend_of(plain))}
     normals = vertex_normals(mesh.vertices, mesh.faces)
     return {key: mesh_shape(mi, mesh, plain, faces=~touched, normals=normals),
-            f"{key}_{name}": mesh_shape(mi, mesh, blend_of(plain), faces=touched, normals=normals,
-                                        name=f"{mesh.name}_{name}")}
+            f"{key}_{attribute}": mesh_shape(mi, mesh, blend_of(plain), faces=touched, normals=normals,
+                                             name=f"{mesh.name}_{attribute}")}
 
 
 def load_eye_shapes(mi, eye, look):
@@ -349,10 +349,10 @@ def load_eye_shapes(mi, eye, look):
         attributes = getattr(mesh, "attributes", {})
         key = f"eye_{name}"
         if mesh.material == "skin" and "margin" in attributes:
-            shapes.update(_blend_pieces(mi, mesh, key, ("margin", attributes["margin"]), plain("skin"),
+            shapes.update(_blend_pieces(mi, mesh, key, "margin", plain("skin"),
                                         lambda skin: lid_margin_blend(skin, look)))
         elif mesh.material == "conjunctiva" and "caruncle" in attributes:
-            shapes.update(_blend_pieces(mi, mesh, key, ("caruncle", attributes["caruncle"]), plain("sclera"),
+            shapes.update(_blend_pieces(mi, mesh, key, "caruncle", plain("sclera"),
                                         lambda sclera: dict(mats["conjunctiva"], bsdf_0=sclera)))
         else:
             shapes[key] = mesh_shape(mi, mesh, plain(mesh.material))
