@@ -90,7 +90,7 @@ def _worker(jobs, results, size, rig_name, variant):  # runs in the worker proce
     try:
         import numpy as np
 
-        from lashgen.image import auto_exposure
+        from lashgen.image import auto_exposure, fill_nonfinite
         from lashgen.model import LashSetParams, sample_lashes
         from lashgen.render.backend import mitsuba
 
@@ -127,7 +127,8 @@ def _worker(jobs, results, size, rig_name, variant):  # runs in the worker proce
                         job = _latest(jobs)
                         if job is not None:  # a newer edit: drop this one
                             break
-                    img = np.asarray(mi.render(scene, spp=part, seed=chunk), dtype=np.float64)
+                    # a NaN sample would spoil the accumulated preview and its exposure
+                    img = fill_nonfinite(mi.render(scene, spp=part, seed=chunk))[0].astype(np.float64)
                     chunk += 1
                     acc = img * part if acc is None else acc + img * part
                     total += part

@@ -5,6 +5,8 @@ lash-free background of a capture view (the truth an inpainted background estima
 
 import numpy as np
 
+from lashgen.image import fill_nonfinite
+
 _REGISTERED = set()
 
 
@@ -53,7 +55,7 @@ def render_behind_lashes(mi, scene, info, camera=None, *, sensor_index=0, spp=64
     from lashgen.render.labels import shape_id
 
     if info.lash_shape is None:
-        return np.asarray(mi.render(scene, sensor=sensor_index, spp=spp, seed=seed), dtype=np.float32)
+        return fill_nonfinite(mi.render(scene, sensor=sensor_index, spp=spp, seed=seed))[0]
     integrator = _behind_integrator(mi, shape_id(mi, info.lash_shape), max_depth, max_skips)
-    return np.asarray(mi.render(scene, sensor=sensor_index, spp=spp, seed=seed, integrator=integrator),
-                      dtype=np.float32)
+    # non-finite pixels take their neighbours' mean, as in every other render (image.fill_nonfinite)
+    return fill_nonfinite(mi.render(scene, sensor=sensor_index, spp=spp, seed=seed, integrator=integrator))[0]

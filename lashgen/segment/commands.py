@@ -21,7 +21,8 @@ def cmd_train_segmenter(args):
 
     s = TrainSettings(data=args.data, out=args.out, epochs=args.epochs, size=args.size, batch=args.batch,
                       lr=args.lr, device=args.device, seed=args.seed, limit=args.limit, max_minutes=args.max_minutes,
-                      threads=args.threads, quiet=args.quiet, widths=args.widths, stem_depth=args.stem_depth)
+                      threads=args.threads, quiet=args.quiet, widths=args.widths, stem_depth=args.stem_depth,
+                      precision=args.precision)
     record, _ = train(s)
     print(f"wrote {args.out} ({record['parameters']} parameters, {record['train_samples']} training samples, "
           f"best held-out loss {record['best_held_out_loss']:.4f}, {record['minutes']:.1f} min)", file=sys.stderr)
@@ -111,6 +112,9 @@ def register(sub, eye_help):
     sp.add_argument("--widths", type=_widths, default=(8, 16, 32, 48, 64),
                     help="channels of the 5 stages, comma-separated (default 8,16,32,48,64)")
     sp.add_argument("--stem-depth", type=int, default=1, help="conv blocks at full resolution (default 1)")
+    sp.add_argument("--precision", choices=["auto", "bf16", "fp32"], default="auto",
+                    help="bf16: bfloat16 autocast, about 2x faster where the processor has bf16 units; "
+                         "auto (default): bf16 there, else fp32")
     sp.set_defaults(func=cmd_train_segmenter)
 
     sp = sub.add_parser("segment", help="lash alpha of images or a capture's views with an ONNX segmenter "

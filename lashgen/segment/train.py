@@ -20,6 +20,7 @@ from lashgen.errors import LashgenError
 from lashgen.fileio import write_json
 
 DEVICES = ("cpu", "cuda")
+PRECISIONS = ("auto", "bf16", "fp32")
 
 
 @dataclass
@@ -43,6 +44,8 @@ class TrainSettings:
     quiet: bool = False
     widths: tuple = field(default=(8, 16, 32, 48, 64))
     stem_depth: int = 1             # full-resolution conv blocks before the first downsampling
+    precision: str = "auto"         # bf16: forward pass in bfloat16 autocast (weights stay float32);
+                                    # auto: bf16 where the processor has bf16 units, else fp32
 
     def __post_init__(self):
         if not self.data:
@@ -53,7 +56,8 @@ class TrainSettings:
                   ("max_minutes", self.max_minutes >= 0, ">= 0"),
                   ("widths", len(self.widths) == 5 and all(int(x) >= 1 for x in self.widths), "5 channel counts >= 1"),
                   ("stem_depth", 1 <= self.stem_depth <= 4, "in 1..4"), ("device", self.device in DEVICES,
-                  f"one of {', '.join(DEVICES)}")]
+                  f"one of {', '.join(DEVICES)}"), ("precision", self.precision in PRECISIONS,
+                  f"one of {', '.join(PRECISIONS)}")]
         for name, ok, allowed in checks:
             if not ok:
                 raise LashgenError(f"--{name.replace('_', '-')}: {getattr(self, name)!r} must be {allowed}")
@@ -65,6 +69,26 @@ def _torch():
     except ImportError:
         raise LashgenError("training needs PyTorch: pip install 'lashgen[train]'") from None
     return torch
+
+
+def cpu_has_bf16(cpuinfo="/proc/cpuinfo"):
+    """Whether this processor has bfloat16 units (AMX or AVX-512 BF16), where bf16 training runs
+    about twice as fast as float32 (docs/segmenter.md)."""
+    try:
+        flags = set(Path(cpuinfo).read_text().split())
+    except OSError:
+        return False
+    return bool(flags & {"amx_bf16", "avx512_bf16"})
+
+
+def resolve_precision(precision, device):
+    """'bf16' or 'fp32' for a TrainSettings.precision on a device."""
+    if precision != "auto":
+        return precision
+    if device == "cuda":
+        torch = _torch()
+        return "bf16" if torch.cuda.is_bf16_supported() else "fp32"
+    return "bf16" if cpu_has_bf16() else "fp32"
 
 
 def one_cycle(frac, lr, *, warmup=0.15):
@@ -181,7 +205,10 @@ def train(settings):
     rng = np.random.default_rng([s.seed, 0])
     tr, va = split_samples(len(items), s.val_fraction, rng)
     dev = torch.device(s.device)
-    model = LashNet(s.widths, s.stem_depth).to(dev)
+    precision = resolve_precision(s.precision, s.device)
+    # channels-last lets oneDNN / cuDNN pick their fast convolutions (1.15x in float32, and
+    # with bf16 autocast 2.1x over plain float32 on this project's CPU: docs/segmenter.md)
+    model = LashNet(s.widths, s.stem_depth).to(dev, memory_format=torch.channels_last)
     opt = torch.optim.AdamW(model.parameters(), lr=s.lr, weight_decay=1e-4)
     steps_per_epoch = max(1, math.ceil(len(tr) / s.batch))
     total_steps = s.epochs * steps_per_epoch
@@ -197,7 +224,11 @@ def train(settings):
     def batch_of(samples):
         x = torch.from_numpy(np.stack([b["image"].transpose(2, 0, 1) for b in samples])).float().to(dev)
         y = torch.from_numpy(np.stack([b["alpha"][None] for b in samples])).float().to(dev)
-        return x, y
+        return x.contiguous(memory_format=torch.channels_last), y
+
+    def predict(x):
+        with torch.autocast(dev.type, dtype=torch.bfloat16, enabled=precision == "bf16"):
+            return model(x).float()
 
     val = [center_pad(items[i], multiple=STRIDE) for i in va]
 
@@ -208,7 +239,7 @@ def train(settings):
             for b in val:
                 x, y = batch_of([b])
                 m = torch.from_numpy(b["valid"][None, None]).to(dev)
-                tot += float(loss_terms(model(x), y, m, grad_weight=s.grad_weight, iou_weight=s.iou_weight)[0])
+                tot += float(loss_terms(predict(x), y, m, grad_weight=s.grad_weight, iou_weight=s.iou_weight)[0])
         model.train()
         return tot / len(val)
 
@@ -231,7 +262,7 @@ def train(settings):
             x, y = batch_of(samples)
             for g in opt.param_groups:
                 g["lr"] = one_cycle(progress(len(step_losses)), s.lr)
-            loss, _ = loss_terms(model(x), y, grad_weight=s.grad_weight, iou_weight=s.iou_weight)
+            loss, _ = loss_terms(predict(x), y, grad_weight=s.grad_weight, iou_weight=s.iou_weight)
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -255,7 +286,7 @@ def train(settings):
     export_onnx(model, s.out)
     record = {"version": 1, "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(s).items()},
               "data": [{"folder": str(r), "samples": n} for r, n in data_entries(s.data, s.limit)],
-              "parameters": n_params(model), "train_samples": int(len(tr)), "held_out_samples": int(len(va)),
+              "precision": precision, "parameters": n_params(model), "train_samples": int(len(tr)), "held_out_samples": int(len(va)),
               "best_held_out_loss": best, "epochs_run": len(history), "stopped_by_time": stopped,
               "minutes": (time.time() - t_start) / 60, "history": history, "step_losses": step_losses}
     write_json(Path(s.out).with_suffix(".json"), record)

@@ -29,3 +29,13 @@ def test_behind_lashes_matches_the_photo_off_lashes_and_removes_them(mi, eye, la
     assert behind[on].mean() > 0.5 * no_lashes[on].mean()
     # shadows kept: never brighter than the scene without lashes, darker somewhere near the lashes
     assert behind.mean() < no_lashes.mean()
+
+
+def test_a_nan_sample_does_not_reach_the_behind_lashes_image():
+    from types import SimpleNamespace
+
+    img = np.ones((4, 5, 3), np.float32)
+    img[2, 3] = np.nan
+    fake_mi = SimpleNamespace(render=lambda scene, **kw: img)
+    out = render_behind_lashes(fake_mi, None, SimpleNamespace(lash_shape=None), spp=4)
+    assert np.isfinite(out).all() and out[2, 3] == pytest.approx([1, 1, 1])

@@ -51,7 +51,8 @@ def test_bad_settings_are_one_line_errors(tmp_path):
     from lashgen.segment.train import TrainSettings
 
     for kw, word in ((dict(size=100), "--size"), (dict(device="tpu"), "--device"), (dict(data=[]), "--data"),
-                     (dict(widths=(8, 16)), "--widths"), (dict(stem_depth=0), "--stem-depth")):
+                     (dict(widths=(8, 16)), "--widths"), (dict(stem_depth=0), "--stem-depth"),
+                     (dict(precision="fp8"), "--precision")):
         args = dict(data=[str(tmp_path)], out=str(tmp_path / "m.onnx"))
         args.update(kw)
         with pytest.raises(LashgenError, match=word) as e:
@@ -68,3 +69,29 @@ def test_a_deeper_stem_adds_full_resolution_blocks_and_keeps_the_shape():
     assert n_params(deep) - n_params(thin) == 2 * (4 * 4 * 9 + 2 * 4)
     out = deep.eval()(torch.rand(1, 3, 32, 48))
     assert out.shape == (1, 1, 32, 48) and 0 <= float(out.min()) and float(out.max()) <= 1
+
+
+def test_a_bf16_run_lowers_the_loss_and_exports_a_float32_model(fake_synth, tmp_path):
+    from lashgen.segment.train import TrainSettings, train
+
+    out = tmp_path / "m.onnx"
+    s = TrainSettings(data=[str(fake_synth(n=5))], out=str(out), epochs=20, batch=4, size=32, lr=2e-2,
+                      augment=False, quiet=True, threads=1, widths=(8, 8, 8, 8, 8), precision="bf16")
+    record, model = train(s)
+    assert record["precision"] == "bf16"
+    losses = record["step_losses"]
+    assert np.mean(losses[-3:]) < 0.8 * np.mean(losses[:3])
+    # the weights stay float32, so the exported model is the float32 network OpenCV runs
+    assert all(p.dtype == torch.float32 for p in model.parameters())
+    assert out.is_file()
+
+
+def test_auto_precision_follows_the_processors_bf16_units(tmp_path):
+    from lashgen.segment.train import cpu_has_bf16, resolve_precision
+
+    amx, plain = tmp_path / "amx", tmp_path / "plain"
+    amx.write_text("flags\t\t: fpu sse avx2 avx512f amx_bf16 amx_tile\n")
+    plain.write_text("flags\t\t: fpu sse avx2\n")
+    assert cpu_has_bf16(amx) and not cpu_has_bf16(plain) and not cpu_has_bf16(tmp_path / "missing")
+    assert resolve_precision("fp32", "cpu") == "fp32" and resolve_precision("bf16", "cpu") == "bf16"
+    assert resolve_precision("auto", "cpu") in ("bf16", "fp32")
