@@ -41,6 +41,10 @@ class SynthActor:
     def __init__(self, config, seed, threads, env, work):
         os.environ.update(env)
         os.environ["LASHGEN_THREADS"] = str(threads)
+        # Ray starts actors with OMP_NUM_THREADS set to their CPUs; OpenCV keeps its own pool
+        import cv2
+
+        cv2.setNumThreads(int(threads))
         self.config, self.seed, self.work = config, seed, work
         root = Path(tempfile.gettempdir())
         for old in root.glob("lashgen-actor-*"):  # scratch of killed actors (ray.kill skips __del__)

@@ -57,8 +57,49 @@ def error_message(e):
     return msg
 
 
+# thread pools of the libraries a worker uses outside the path tracer (OpenBLAS, OpenMP, MKL):
+# unset, each takes every core, and several workers on one machine then oversubscribe it
+# (measured: 2 workers x 1 thread took 32.0 s for 8 samples, 18.5 s with these set to 1;
+# docs/performance.md). They are read when a library loads, so they are set for the worker
+# process before it starts.
+LIBRARY_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def worker_environment(threads, environ=None):
+    """The environment a worker process starts with: ``environ`` (default os.environ) with
+    every library thread pool (LIBRARY_THREAD_VARS) the size of the worker's render threads,
+    unless the user set one."""
+    env = dict(os.environ if environ is None else environ)
+    for name in LIBRARY_THREAD_VARS:
+        env.setdefault(name, str(threads))
+    return env
+
+
+class _environment:
+    """Context manager: os.environ replaced by ``env`` inside (a spawned process starts with
+    the parent's os.environ at ``start()``), restored after."""
+
+    def __init__(self, env):
+        self.env = env
+
+    def __enter__(self):
+        self.saved = dict(os.environ)
+        os.environ.clear()
+        os.environ.update(self.env)
+
+    def __exit__(self, *exc):
+        os.environ.clear()
+        os.environ.update(self.saved)
+
+
 def _worker(config, seed, scratch, tasks, results, threads, work):
     os.environ["LASHGEN_THREADS"] = str(threads)
+    try:
+        import cv2
+
+        cv2.setNumThreads(int(threads))  # OpenCV's own pool (textures, label dilation)
+    except ImportError:
+        pass
     parent = os.getppid()
     while True:
         try:
@@ -103,7 +144,8 @@ class LocalPool:
         scratch = self.work / f"w{slot}-{time.monotonic_ns()}"
         p = self.ctx.Process(target=_worker, args=(self.config, self.seed, str(scratch), tq, self.results,
                                                    self.threads, self.work_fn), daemon=True)
-        p.start()
+        with _environment(worker_environment(self.threads)):
+            p.start()
         self.procs[slot] = [p, tq, None]
 
     def submit(self, slot, index):

@@ -225,3 +225,25 @@ def test_workers_of_a_killed_driver_exit(tmp_path):
         time.sleep(0.5)
     os.kill(worker, signal.SIGKILL)
     pytest.fail("the worker of a killed driver lingered")
+
+
+def report_thread_pools(config, seed, index, out_dir):
+    """A sample's work that fails with the library thread-pool sizes its worker started with."""
+    raise RuntimeError("pools " + ",".join(f"{k}={os.environ.get(k)}" for k in runner.LIBRARY_THREAD_VARS))
+
+
+def test_worker_environment_sizes_library_pools_to_the_workers_threads():
+    env = runner.worker_environment(2, {"PATH": "/bin", "MKL_NUM_THREADS": "4"})
+    assert env["OMP_NUM_THREADS"] == "2" and env["OPENBLAS_NUM_THREADS"] == "2"
+    assert env["MKL_NUM_THREADS"] == "4" and env["PATH"] == "/bin"  # a user's own setting wins
+
+
+def test_local_workers_start_with_their_library_pools_limited(tmp_path, monkeypatch, capsys):
+    for name in runner.LIBRARY_THREAD_VARS:
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setattr(runner, "render_sample", report_thread_pools)
+    before = dict(os.environ)
+    code, err = synth_in_process(tmp_path / "d", 2, capsys, "--workers", "2")  # 1 thread each
+    assert code == 1
+    assert "pools OMP_NUM_THREADS=1,OPENBLAS_NUM_THREADS=1,MKL_NUM_THREADS=1" in err
+    assert dict(os.environ) == before  # the driver's own environment is left as it was
