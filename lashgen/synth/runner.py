@@ -75,6 +75,31 @@ def worker_environment(threads, environ=None):
     return env
 
 
+WORKER_MEMORY_GIB = 1.5  # what one local worker may take at the defaults (peak 1.0 GiB measured)
+
+
+def available_memory_gib(meminfo="/proc/meminfo"):
+    """MemAvailable in GiB, or None where /proc/meminfo is not readable."""
+    try:
+        for line in Path(meminfo).read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) / 2**20
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def default_local_workers(cores=None, memory_gib=None):
+    """Local workers when --workers is not given: one per core, each with one render thread
+    (two 1-thread workers rendered 1.40x the images of one 2-thread worker: the part of a
+    sample outside path tracing is serial, and the other worker's render fills it), as many
+    as the available memory holds at WORKER_MEMORY_GIB each, at least one."""
+    cores = int(cores or os.cpu_count() or 1)
+    memory_gib = available_memory_gib() if memory_gib is None else memory_gib
+    fit = cores if memory_gib is None else int(memory_gib // WORKER_MEMORY_GIB)
+    return max(1, min(cores, fit))
+
+
 class _environment:
     """Context manager: os.environ replaced by ``env`` inside (a spawned process starts with
     the parent's os.environ at ``start()``), restored after."""
@@ -256,7 +281,8 @@ def run_synth(config, *, n, out_dir, seed=0, workers=None, retries=3, recycle=50
     """Render samples 0..n-1 into out_dir (skipping those already in the manifest).
     Returns (finished, failed): counts after this run.
 
-    backend : "local" (``workers`` processes, default 1, sharing this machine's cores) or
+    backend : "local" (``workers`` processes sharing this machine's cores, default
+        ``default_local_workers()``: one per core as memory allows) or
         "ray" (``workers`` actors, default: as many as the cluster's CPUs / GPUs allow, each
         reserving ``cpus_per_worker`` CPUs, default 1, and ``gpus_per_worker`` GPUs) on the
         Ray cluster at ``address`` (None: RAY_ADDRESS or a new local one; "auto": the one
@@ -288,7 +314,7 @@ def run_synth(config, *, n, out_dir, seed=0, workers=None, retries=3, recycle=50
         progress.close()
         return len(done & set(range(n))), 0
     if backend == "local":
-        workers = max(1, min(int(workers or 1), len(todo)))
+        workers = max(1, min(int(workers or default_local_workers()), len(todo)))
         pool = LocalPool(config, seed, out_dir, workers=workers, threads=max(1, (os.cpu_count() or 1) // workers),
                          work=render_sample)
     else:

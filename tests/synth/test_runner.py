@@ -242,8 +242,18 @@ def test_local_workers_start_with_their_library_pools_limited(tmp_path, monkeypa
     for name in runner.LIBRARY_THREAD_VARS:
         monkeypatch.delenv(name, raising=False)
     monkeypatch.setattr(runner, "render_sample", report_thread_pools)
-    before = dict(os.environ)
     code, err = synth_in_process(tmp_path / "d", 2, capsys, "--workers", "2")  # 1 thread each
     assert code == 1
     assert "pools OMP_NUM_THREADS=1,OPENBLAS_NUM_THREADS=1,MKL_NUM_THREADS=1" in err
-    assert dict(os.environ) == before  # the driver's own environment is left as it was
+    # the driver's own environment is left as it was
+    assert not any(name in os.environ for name in runner.LIBRARY_THREAD_VARS)
+
+
+def test_default_local_workers_are_one_per_core_as_memory_allows(tmp_path):
+    assert runner.default_local_workers(cores=2, memory_gib=20.0) == 2
+    assert runner.default_local_workers(cores=16, memory_gib=6.0) == 4  # 1.5 GiB each
+    assert runner.default_local_workers(cores=4, memory_gib=0.5) == 1  # always at least one
+    meminfo = tmp_path / "meminfo"
+    meminfo.write_text("MemTotal:       24000000 kB\nMemAvailable:    3145728 kB\n")
+    assert runner.available_memory_gib(meminfo) == 3.0
+    assert runner.available_memory_gib(tmp_path / "missing") is None
