@@ -121,6 +121,7 @@ def test_verify_finds_damage(dataset, tmp_path):
     d = tmp_path / "copy"
     shutil.copytree(dataset, d)
     rows, _ = read_rows(d)
+    rows = sorted(rows, key=lambda r: r["index"])  # rows are in the order samples finished
     img = d / rows[0]["image"]
     data = bytearray(img.read_bytes())
     data[len(data) // 2] ^= 0xFF
