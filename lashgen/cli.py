@@ -234,8 +234,9 @@ def build_parser():
     sp.add_argument("--height", type=count_option, help="image height (default 480)")
     sp.add_argument("--spp", type=count_option, help="samples per pixel (default 42, multijitter "
                     "sampler: docs/performance.md)")
-    sp.add_argument("--workers", type=count_option, help="render workers (local default: one per core, as memory allows at 1.5 GiB each; each with cores / workers "
-                    "threads; ray default: as many as the cluster's CPUs / --cpus-per-worker allow)")
+    sp.add_argument("--workers", type=count_option, help="render workers (local default: one per core, as memory "
+                    "allows at 1.5 GiB each, each with cores / workers threads; ray default: as many as the "
+                    "cluster's CPUs / --cpus-per-worker allow)")
     sp.add_argument("--backend", choices=["local", "ray"], default="local",
                     help="local processes, or Ray actors on a Ray cluster (pip install 'lashgen[ray]')")
     sp.add_argument("--address", help="ray: cluster address (default: RAY_ADDRESS or a new local Ray; "

@@ -286,7 +286,8 @@ def train(settings):
     export_onnx(model, s.out)
     record = {"version": 1, "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(s).items()},
               "data": [{"folder": str(r), "samples": n} for r, n in data_entries(s.data, s.limit)],
-              "precision": precision, "parameters": n_params(model), "train_samples": int(len(tr)), "held_out_samples": int(len(va)),
+              "precision": precision, "parameters": n_params(model), "train_samples": int(len(tr)),
+              "held_out_samples": int(len(va)),
               "best_held_out_loss": best, "epochs_run": len(history), "stopped_by_time": stopped,
               "minutes": (time.time() - t_start) / 60, "history": history, "step_losses": step_losses}
     write_json(Path(s.out).with_suffix(".json"), record)

@@ -39,12 +39,10 @@ class SynthActor:
     """One worker: renders samples of one run; stateful only through Mitsuba's kernel cache."""
 
     def __init__(self, config, seed, threads, env, work):
-        os.environ.update(env)
-        os.environ["LASHGEN_THREADS"] = str(threads)
-        # Ray starts actors with OMP_NUM_THREADS set to their CPUs; OpenCV keeps its own pool
-        import cv2
+        from lashgen.synth.runner import use_render_threads
 
-        cv2.setNumThreads(int(threads))
+        os.environ.update(env)
+        use_render_threads(threads)  # Ray itself starts actors with OMP_NUM_THREADS = their CPUs
         self.config, self.seed, self.work = config, seed, work
         root = Path(tempfile.gettempdir())
         for old in root.glob("lashgen-actor-*"):  # scratch of killed actors (ray.kill skips __del__)

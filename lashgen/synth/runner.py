@@ -101,30 +101,36 @@ def default_local_workers(cores=None, memory_gib=None):
 
 
 class _environment:
-    """Context manager: os.environ replaced by ``env`` inside (a spawned process starts with
-    the parent's os.environ at ``start()``), restored after."""
+    """Context manager: os.environ holds ``env`` inside (a spawned process starts with the
+    parent's os.environ at ``start()``); the variables it changed are restored after."""
 
     def __init__(self, env):
         self.env = env
 
     def __enter__(self):
-        self.saved = dict(os.environ)
-        os.environ.clear()
-        os.environ.update(self.env)
+        self.saved = {k: os.environ.get(k) for k, v in self.env.items() if os.environ.get(k) != v}
+        os.environ.update({k: self.env[k] for k in self.saved})
 
     def __exit__(self, *exc):
-        os.environ.clear()
-        os.environ.update(self.saved)
+        for k, v in self.saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def use_render_threads(threads):
+    """In a worker process (local or a Ray actor): Mitsuba's render threads (read by
+    render.backend when it loads) and OpenCV's own pool (textures, label dilation), which
+    reads no environment variable."""
+    import cv2
+
+    os.environ["LASHGEN_THREADS"] = str(threads)
+    cv2.setNumThreads(int(threads))
 
 
 def _worker(config, seed, scratch, tasks, results, threads, work):
-    os.environ["LASHGEN_THREADS"] = str(threads)
-    try:
-        import cv2
-
-        cv2.setNumThreads(int(threads))  # OpenCV's own pool (textures, label dilation)
-    except ImportError:
-        pass
+    use_render_threads(threads)
     parent = os.getppid()
     while True:
         try:
