@@ -18,6 +18,10 @@ shared machine, prefer the load-independent figures (RMSE at a given spp, CPU-se
    1 or 2 workers, two 1-CPU nodes via ray.cluster_utils.Cluster).
 7. sizes: each file of a dataset re-encoded at other PNG levels, EXR compressions, half
    floats, gzip (the measurements behind the output encodings);
+8. settings: images/min of ``lashgen synth --n K`` end to end (start-up included) with the
+   render settings and worker layout of before this work (independent sampler, 64 spp,
+   uniform light sampling, one worker with every core's thread) against today's defaults,
+   the two taking turns on the same samples, ``--repeats`` rounds.
 
     python tools/bench_synth.py overhead [--k 6] [--width 640 --height 480 --spp 42]
     python tools/bench_synth.py throughput [--k 20] [--workers 1 2]
@@ -26,6 +30,7 @@ shared machine, prefer the load-independent figures (RMSE at a given spp, CPU-se
     python tools/bench_synth.py quality [--k 8] [--width 320 --height 240] [--ref-spp 1024]
     python tools/bench_synth.py scaling [--k 12] [--width 320 --height 240 --spp 16]
     python tools/bench_synth.py sizes DIR
+    python tools/bench_synth.py settings [--k 8] [--repeats 2] [--config JSON]
 """
 
 import argparse
@@ -39,6 +44,8 @@ import tempfile
 import threading
 import time
 from pathlib import Path
+
+import numpy as np
 
 
 def synth_cmd(out, n, args, workers=1):
@@ -226,7 +233,7 @@ from lashgen.synth.sample import draw_spec
 from lashgen.render.scene import build_scene, sensor_dict, Look
 from lashgen.render.labels import label_pass
 from lashgen.render.denoise import denoise, guided_integrator, split_guided
-from lashgen.image import auto_exposure, srgb_encode
+from lashgen.image import auto_exposure, fill_nonfinite, srgb_encode
 from lashgen.camera import Camera
 from lashgen.eye import build_eye_region, Morphology
 from lashgen.model import sample_lashes
@@ -247,8 +254,9 @@ def render(scenes, cam, v, seed):  # CPU-seconds of the whole process: the rende
     dn = v.get("denoise", "off")
     integ = mi.load_dict(guided_integrator(path) if dn == "guided" else path)
     c, t = time.process_time(), time.perf_counter()
-    img = np.asarray(mi.render(scenes[v.get("lights", "uniform")], sensor=sensor, integrator=integ, seed=seed),
-                     dtype=np.float32)
+    # a rare NaN sample takes its neighbours' mean, as in synth (lashgen.render.denoise.render_rgb)
+    img = fill_nonfinite(np.asarray(mi.render(scenes[v.get("lights", "uniform")], sensor=sensor, integrator=integ,
+                                              seed=seed), dtype=np.float32))[0]
     if dn == "guided":
         img = denoise(*split_guided(img))
     elif dn == "color":
@@ -277,7 +285,7 @@ for i in range(a["k"]):
         scenes["power"] = scene_of(s, "power")[0]
     cached = f"{a['ref_cache']}/ref_{a['width']}x{a['height']}_{a['ref_spp']}_{a['seed']}_{i}.npy" if a.get("ref_cache") else None
     try:  # a reference of the same sample (the scene is bit-identical between builds) from an earlier run
-        ref, ref_cpu = np.load(cached), float("nan")
+        ref, ref_cpu = fill_nonfinite(np.load(cached))[0], float("nan")
     except (TypeError, OSError):
         ref, ref_cpu, _, _ = render(scenes, cam, ref_v, 12345 + i)
         if cached:
@@ -307,6 +315,8 @@ for i in range(a["k"]):
             if rep == 0:
                 np.save(f"{a['save']}/s{i}_{v['name'].replace(' ', '_').replace(',', '')}.npy", to8(img, scale).astype(np.uint8)) if a.get("save") else None
             print(json.dumps({"sample": i, "rep": rep, "variant": v["name"], "spp": spp, "rmse": float(np.sqrt(d.mean())),
+                              "sse": float(d.sum()), "sse_lash": float(d[lash].sum()), "n_px": int(d.size),
+                              "n_lash": int(lash.sum() * d.shape[-1]),
                               "rmse_lash": float(np.sqrt(d[lash].mean())) if lash.any() else None,
                               "lash_px": int(lash.sum()), "cpu_s": cpu, "wall_s": wall, "ref_cpu_s": ref_cpu,
                               "detail": detail(hv, hr, whole) if rep == 0 else None,
@@ -331,8 +341,11 @@ VARIANTS = [("independent", 64, 8, 5, "uniform", "off"),
 
 def quality(args):
     chosen = VARIANTS
-    if args.variants:  # SAMPLER:SPP:LIGHTS:DENOISE (depth 8, rr 5); the first is the baseline
-        chosen = [(x.split(":")[0], int(x.split(":")[1]), 8, 5, *x.split(":")[2:4]) for x in args.variants]
+    if args.variants:  # SAMPLER:SPP:LIGHTS:DENOISE[:MAX_DEPTH[:RR_DEPTH]] (depth 8, rr 5); the first is the baseline
+        chosen = []
+        for x in args.variants:
+            f = x.split(":") + [""] * 6
+            chosen.append((f[0], int(f[1]), int(f[4] or 8), int(f[5] or 5), f[2] or "uniform", f[3] or "off"))
     variants = [{"name": f"{s} {n} spp, depth {d}, rr {r}, lights {li}, denoise {dn}", "sampler": s, "spp": n,
                  "max_depth": d, "rr_depth": r, "lights": li, "denoise": dn} for s, n, d, r, li, dn in chosen]
     l0 = load()
@@ -340,6 +353,7 @@ def quality(args):
                          stdout=subprocess.PIPE, text=True)
     rows, lab = [], []
     for line in p.stdout:
+        line = line[line.find("{"):] if "{" in line else line  # a Mitsuba warning's colour code may lead
         if line.startswith("{"):
             (lab if "label_samples" in line else rows).append(json.loads(line))
             if args.raw:
@@ -373,6 +387,17 @@ def quality(args):
               f"{cost[base] / cost[n]:12.2f}  {both}/{len(r)}" + (
                   f"  {statistics.median(ratios(n, 'detail')):.3f} {statistics.median(ratios(n, 'detail_lash')):.3f} "
                   f"({min(ratios(n, 'detail_lash')):.3f})" if r and r[0].get("detail") is not None else ""))
+    # pooled over the samples: every pixel of every sample weighs the same (the RMSE of the whole set)
+    def pooled(name):
+        r = by[name]
+        return (float(np.sqrt(sum(x["sse"] for x in r) / sum(x["n_px"] for x in r))),
+                float(np.sqrt(sum(x["sse_lash"] for x in r) / max(sum(x["n_lash"] for x in r), 1))))
+    pb = pooled(base)
+    print(f"{'variant, pooled over the samples':64s} RMSE  lash   RMSE/b lash/b  images/min x")
+    for v in variants:
+        p = pooled(v["name"])
+        print(f"{v['name']:64s} {p[0]:5.2f} {p[1]:5.2f}  {p[0] / pb[0]:6.3f} {p[1] / pb[1]:6.3f}  "
+              f"{cost[base] / cost[v['name']]:12.2f}")
     for n in sorted({x["label_samples"] for x in lab}):
         r = [x for x in lab if x["label_samples"] == n]
         print(f"label pass, {n:3d} rays per lash pixel: CPU-s median {statistics.median(x['cpu_s'] for x in r):.2f}, "
@@ -491,9 +516,46 @@ def sizes(args):
               f"{len(gzip.compress(text, 6)) / 1e6:.3f} MB")
 
 
+# The render settings of before the equal-quality work (docs/performance.md, the baseline
+# row of the equal-quality table); before it, synth ran one local worker.
+FORMER_SETTINGS = {"image": {"sampler": "independent", "spp": 64, "light_sampling": "uniform"}}
+
+
+def settings(args):
+    """Former settings and worker layout against today's defaults, end to end, paired."""
+    today = "today's defaults" + (f" with {args.config}" if args.config else "")
+    runs = {"former: independent 64 spp, uniform lights, 1 worker": [], today: []}
+    with tempfile.TemporaryDirectory() as tmp:
+        former = Path(tmp) / "former.json"
+        former.write_text(json.dumps(FORMER_SETTINGS))
+        changed = Path(tmp) / "today.json"
+        changed.write_text(args.config or "{}")
+        for rep in range(args.repeats):
+            order = list(runs) if rep % 2 == 0 else list(runs)[::-1]  # alternate who goes first
+            for name in order:
+                out = Path(tmp) / f"{rep}_{len(runs[name])}_{name[:6]}"
+                cmd = [sys.executable, "-m", "lashgen.cli", "synth", "--n", str(args.k), "--out", str(out), "--quiet",
+                       "--seed", str(args.seed)]
+                if name.startswith("former"):
+                    cmd += ["--config", str(former), "--workers", "1"]
+                elif args.config:
+                    cmd += ["--config", str(changed)]
+                l0 = load()
+                wall, cpu = timed_run(cmd, cpu=True)
+                runs[name].append(wall)
+                print(f"round {rep + 1}, {name}: {wall:.0f} s = {60.0 * args.k / wall:.2f} images/min "
+                      f"({cpu / args.k:.1f} CPU-s per image) [{l0} -> {load()}]", flush=True)
+    (a, wa), (b, wb) = runs.items()
+    ratios = [x / y for x, y in zip(wa, wb)]
+    print(f"{args.k} samples of seed {args.seed} at the defaults' size: median {statistics.median(wa):.0f} s vs "
+          f"{statistics.median(wb):.0f} s; today's images/min / former's: median {statistics.median(ratios):.2f}x "
+          f"(rounds {', '.join(f'{r:.2f}' for r in ratios)})")
+
+
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=["overhead", "throughput", "memory", "profile", "quality", "scaling", "sizes"])
+    ap.add_argument("what", choices=["overhead", "throughput", "memory", "profile", "quality", "scaling", "sizes",
+                                         "settings"])
     ap.add_argument("dir", nargs="?", help="sizes: a dataset folder")
     ap.add_argument("--k", type=int)
     ap.add_argument("--workers", type=int, nargs="+", default=[1, 2])
@@ -505,14 +567,16 @@ def main():
     ap.add_argument("--label-samples", type=int, nargs="+", default=[4, 9, 16, 64],
                     help="quality: label-pass rays per lash pixel to time (matte error against the largest)")
     ap.add_argument("--save", help="quality: folder for the 8-bit images of every variant (.npy)")
-    ap.add_argument("--variants", nargs="+", help="quality: SAMPLER:SPP:LIGHTS:DENOISE each (the first is the "
-                    "baseline), e.g. independent:64:uniform:off multijitter:25:power:off")
+    ap.add_argument("--variants", nargs="+", help="quality: SAMPLER:SPP:LIGHTS:DENOISE[:MAX_DEPTH[:RR_DEPTH]] each "
+                    "(the first is the baseline), e.g. independent:64:uniform:off multijitter:25:power:off:6")
     ap.add_argument("--ref-cache", help="quality: folder of reference renders, reused by a later run (.npy)")
     ap.add_argument("--raw", action="store_true", help="quality: also print every measurement")
     ap.add_argument("--width", type=int)
     ap.add_argument("--height", type=int)
     ap.add_argument("--spp", type=int)
     ap.add_argument("--sizes", type=int, nargs="+", default=[50, 500])
+    ap.add_argument("--config", help="settings: a JSON config applied to today's side, e.g. "
+                    "'{\"image\": {\"spp\": 30}}'")
     args = ap.parse_args()
     from lashgen.synth.config import defaults
 
@@ -522,10 +586,10 @@ def main():
     args.width = args.width or small[0]
     args.height = args.height or small[1]
     args.spp = args.spp or small[2]
-    args.repeats = args.repeats or {"quality": 3}.get(args.what, 1)
-    args.k = args.k or {"throughput": 20, "quality": 8, "profile": 4, "scaling": 12}.get(args.what, 6)
+    args.repeats = args.repeats or {"quality": 3, "settings": 2}.get(args.what, 1)
+    args.k = args.k or {"throughput": 20, "quality": 8, "profile": 4, "scaling": 12, "settings": 8}.get(args.what, 6)
     {"overhead": overhead, "throughput": throughput, "memory": memory, "profile": profile, "quality": quality,
-     "scaling": scaling, "sizes": sizes}[args.what](args)
+     "scaling": scaling, "sizes": sizes, "settings": settings}[args.what](args)
 
 
 if __name__ == "__main__":
