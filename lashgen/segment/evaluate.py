@@ -46,12 +46,12 @@ def evaluate(predict, data_dirs, *, limit=0):
     return out
 
 
-def model_predictor(model_path, *, max_side=None):
+def model_predictor(model_path, *, max_side=None, flip=False):
     from lashgen.segment.infer import MAX_SIDE, load_model, segment_image
 
     load_model(model_path)  # fail early on a bad file
     ms = MAX_SIDE if max_side is None else int(max_side)
-    return lambda img: segment_image(img, model_path=model_path, max_side=ms)
+    return lambda img: segment_image(img, model_path=model_path, max_side=ms, flip=flip)
 
 
 def format_table(results):

@@ -106,7 +106,7 @@ def predict_tiled(net, image, *, tile=TILE, overlap=OVERLAP, where="model"):
     return out[:h, :w]
 
 
-def segment_image(image_srgb_uint8, *, model_path=None, max_side=MAX_SIDE, tile=TILE):
+def segment_image(image_srgb_uint8, *, model_path=None, max_side=MAX_SIDE, tile=TILE, flip=False):
     """Lash alpha of one photo.
 
     Parameters
@@ -115,6 +115,8 @@ def segment_image(image_srgb_uint8, *, model_path=None, max_side=MAX_SIDE, tile=
     model_path : ONNX file or None for the shipped model
     max_side : int, the image is processed scaled so that its longer side is at most this
     tile : int, tile side in pixels at the processing scale (multiple of 16)
+    flip : bool, also run the mirrored image and average the two alphas (twice the time;
+        docs/segmenter.md measures the gain)
 
     Returns
     -------
@@ -132,6 +134,8 @@ def segment_image(image_srgb_uint8, *, model_path=None, max_side=MAX_SIDE, tile=
         sw, sh = max(int(round(w * scale)), 1), max(int(round(h * scale)), 1)
         x = cv2.resize(x, (sw, sh), interpolation=cv2.INTER_AREA)
     a = predict_tiled(net, x, tile=tile, where=where)
+    if flip:  # the network saw mirrored crops in training: a second, mirrored opinion
+        a = 0.5 * (a + predict_tiled(net, np.ascontiguousarray(x[:, ::-1]), tile=tile, where=where)[:, ::-1])
     if scale < 1.0:
         a = cv2.resize(a, (w, h), interpolation=cv2.INTER_LINEAR)
     return np.clip(a, 0.0, 1.0).astype(np.float32)

@@ -55,6 +55,18 @@ def test_segment_image_shape_and_range(onnx_model):
         infer.segment_image(img[..., 0], model_path=path)
 
 
+def test_flip_averages_the_image_and_its_mirror(onnx_model):
+    path, _ = onnx_model
+    img = (np.random.default_rng(4).random((64, 96, 3)) * 255).astype(np.uint8)
+    plain = infer.segment_image(img, model_path=path)
+    mirrored = infer.segment_image(np.ascontiguousarray(img[:, ::-1]), model_path=path)[:, ::-1]
+    both = infer.segment_image(img, model_path=path, flip=True)
+    np.testing.assert_allclose(both, 0.5 * (plain + mirrored), atol=1e-5)
+    # and the flipped average of a mirrored image is the mirror of this one's
+    np.testing.assert_allclose(infer.segment_image(np.ascontiguousarray(img[:, ::-1]), model_path=path, flip=True),
+                               both[:, ::-1], atol=1e-5)
+
+
 def test_a_model_file_that_is_not_one(tmp_path):
     bad = tmp_path / "model.onnx"
     bad.write_bytes(b"this is not an onnx file" * 10)

@@ -22,6 +22,7 @@ def main(argv=None):
     ap.add_argument("--model", default=None)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--image", default=None, help="a photo to resize to 2048x1536 (default: noise)")
+    ap.add_argument("--flip", action="store_true", help="also the mirrored image, averaged (segment --flip)")
     a = ap.parse_args(argv)
     model = a.model or shipped_model_path()
     if a.image:
@@ -31,12 +32,12 @@ def main(argv=None):
     load0 = os.getloadavg()
     t0 = time.perf_counter()
     load_model(model)
-    segment_image(img, model_path=model)
+    segment_image(img, model_path=model, flip=a.flip)
     first = time.perf_counter() - t0
     times = []
     for _ in range(a.repeats):
         t0 = time.perf_counter()
-        segment_image(img, model_path=model)
+        segment_image(img, model_path=model, flip=a.flip)
         times.append(time.perf_counter() - t0)
     print(f"model {model}\n2048x1536 view: median {np.median(times):.2f} s, min {min(times):.2f} s over "
           f"{a.repeats} runs (first call incl. loading {first:.2f} s); OpenCV threads {cv2.getNumThreads()}, "
