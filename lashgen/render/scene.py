@@ -45,6 +45,12 @@ HAIR_SCALE_TILT_DEG = 2.0
 # module's floor) with its control points 1 um apart
 SENTINEL_STEP_MM = 1e-3
 MIN_CURVE_RADIUS_MM = 1e-4
+# Every curve shape is padded, by a longer sentinel, to 4096, 8192, 16384... segments. Mitsuba
+# compiles the size of a curve's colour texture (one row per segment) into the path-tracing
+# kernel as a constant; with a few fixed sizes, samples of the same scene structure share one
+# compiled kernel instead of compiling their own for 1.3-1.6 s (docs/performance.md, "Kernel
+# compilation")
+CURVE_SEGMENT_BUCKET = 4096
 # The grey stand-in eye of the appearance fit: a diffuse skin-like reflectance (the middle of
 # textures.skin_tone's light-to-medium range) that only occludes and bounces light onto the
 # lashes; the light a view sees of the real eye comes from its photo, not from this colour
@@ -117,10 +123,10 @@ class SceneInfo:
     def curve_parameter(self, ctrl):
         """Flat float32 control points [x, y, z, r] * N of the lash shape for lash control
         points ctrl (n, k, 4) mm, the sentinel curve appended."""
-        ctrl = np.asarray(ctrl, dtype=np.float64)
+        flat = np.ravel(np.asarray(ctrl, dtype=np.float64))
         if self.sentinel is not None:
-            ctrl = np.concatenate([ctrl, self.sentinel[None]])
-        return np.ravel(ctrl).astype(np.float32)
+            flat = np.concatenate([flat, np.ravel(self.sentinel)])
+        return flat.astype(np.float32)
 
     def texture_rows(self, rows):
         """Colour rows (n * segments, C) of the lashes with the sentinel's rows appended (a
@@ -385,6 +391,20 @@ def lash_texture_key(look):
     return f"{LASH_SHAPE_ID}.bsdf.{'sigma_a' if look.lash_model == 'hair' else 'reflectance'}.data"
 
 
+def padded_segments(segments):
+    """The segment count a curve shape of ``segments`` segments is padded to: the
+    CURVE_SEGMENT_BUCKET or the next power of two above it."""
+    return max(CURVE_SEGMENT_BUCKET, 1 << int(np.ceil(np.log2(max(int(segments), 1)))))
+
+
+def padding_sentinel(centre, real_segments, min_points):
+    """The sentinel curve (``sentinel_curve``) of a curve shape with ``real_segments``
+    segments before it: at least ``min_points`` control points, and as many more as bring the
+    shape to ``padded_segments``."""
+    total = padded_segments(real_segments + min_points - 3)
+    return sentinel_curve(centre, total - real_segments + 3)
+
+
 def sentinel_curve(centre, points):
     """(points, 4) control points of a tiny curve at ``centre`` (mm), a point no ray reaches
     (see write_lash_curves)."""
@@ -406,11 +426,11 @@ def write_lash_curves(curves, path, *, sentinel=None):
     (``sentinel_curve``; none if None) so that no lash ends the shape (see mitsuba-notes.md:
     hits at the very end of a shape's last segment read out of bounds). Returns the number
     of real segments."""
-    ctrl = np.asarray(curves.control_points, dtype=np.float64)
-    if sentinel is not None:
-        ctrl = np.concatenate([ctrl, np.asarray(sentinel, dtype=np.float64)[None]])
+    text = curve_file_text(np.asarray(curves.control_points, dtype=np.float64))
+    if sentinel is not None:  # its own curve: it may have more points than a lash
+        text += curve_file_text(np.asarray(sentinel, dtype=np.float64)[None])
     with open(path, "w") as f:
-        f.write(curve_file_text(ctrl))
+        f.write(text)
     return len(curves) * (curves.control_points.shape[1] - 3)
 
 
@@ -570,12 +590,11 @@ def build_scene(mi, eye, lashes, cameras, lights, look, *, spp=64, max_depth=8, 
                 from lashgen.render.skin import SKIN_HAIR_SHAPE_ID, hair_shape
 
                 scene[SKIN_HAIR_SHAPE_ID] = hair_shape(mi, skin_hairs, os.path.join(work, "skin_hair.txt"),
-                                                       sentinel_curve(eye.eyeball_center, 5),
-                                                       scale_tilt=HAIR_SCALE_TILT_DEG)
+                                                       eye.eyeball_center, scale_tilt=HAIR_SCALE_TILT_DEG)
         if has_lashes:
             curves = lashes if isinstance(lashes, LashCurves) else lash_curves(lashes, look)
             k = curves.control_points.shape[1]
-            info.sentinel = sentinel_curve(sentinel_at, k)
+            info.sentinel = padding_sentinel(sentinel_at, len(curves) * (k - 3), k)
             info.lash_count = len(curves)
             info.segments_per_lash = k - 3
             info.lash_texture_key = lash_texture_key(look)
@@ -586,9 +605,30 @@ def build_scene(mi, eye, lashes, cameras, lights, look, *, spp=64, max_depth=8, 
             scene[LASH_SHAPE_ID] = {"type": "bsplinecurve", "filename": path,
                                     "bsdf": lash_bsdf(mi, look, info.texture_rows(curves.rows))}
         sc = mi.load_dict(scene)  # reads the curve file: the temporary folder may go after this
+    make_parameters_opaque(mi, sc)
     if has_lashes:
         info.lash_shape = find_shape(sc, LASH_SHAPE_ID)
     return sc, info
+
+
+def make_parameters_opaque(mi, scene):
+    """Turn the scene's single-valued parameters (the camera's and lights' transforms, the
+    lens, the BSDFs' scalars) from constants compiled into the kernel into values it reads
+    from memory, so that scenes differing only in them share one compiled kernel (the
+    drawn values change from sample to sample; arrays and textures are data already)."""
+    import drjit as dr
+
+    params = mi.traverse(scene)
+    for key in params.keys():
+        value = params[key]
+        if value is None or isinstance(value, (bool, int, float, str)) or type(value).__name__.startswith("Scalar"):
+            continue
+        if dr.is_tensor_v(value) or dr.width(value) != 1:
+            continue
+        opaque = type(value)(value)
+        dr.make_opaque(opaque)
+        params[key] = opaque
+    params.update()
 
 
 def find_shape(scene, shape_id):

@@ -98,9 +98,11 @@ def skin_bsdf(mi, look, bank, *, eye=None, bump_scale, min_roughness, sheen):
         bsdf = {"type": "principled", "base_color": base, "roughness": roughness,
                 "specular": float(look.skin_specular), "sheen": float(sheen)}
     if look.skin_detail > 0:
-        fine = bitmap_texture(mi, detail_map(), raw=True)
+        # the drawn strength scales the map itself: a bump map's own 'scale' would be compiled
+        # into the kernel as a constant, different in every sample (make_parameters_opaque)
+        fine = bitmap_texture(mi, detail_map() * np.float32(look.skin_detail), raw=True)
         fine["to_uv"] = mi.ScalarTransform4f().scale([SKIN_UV_SPAN / DETAIL_SPAN_MM] * 2 + [1.0])
-        bsdf = {"type": "bumpmap", "arbitrary": fine, "scale": float(look.skin_detail), "bsdf": bsdf}
+        bsdf = {"type": "bumpmap", "arbitrary": fine, "scale": 1.0, "bsdf": bsdf}
     return {"type": "bumpmap", "arbitrary": bitmap_texture(mi, height, raw=True), "scale": 1.0, "bsdf": bsdf}
 
 
@@ -131,12 +133,16 @@ def write_hair_curves(hairs, path, sentinel):
     return sum(c.shape[0] * (c.shape[1] - 3) for c in parts) + len(sentinel) - 3
 
 
-def hair_shape(mi, hairs, path, sentinel, *, scale_tilt):
+def hair_shape(mi, hairs, path, sentinel_at, *, scale_tilt):
     """Scene dict entry of the skin hairs: a bsplinecurve with Mitsuba's hair BSDF, each
-    segment's absorption from its hair's melanin."""
-    from lashgen.render.scene import bitmap_texture
+    segment's absorption from its hair's melanin; the sentinel curve at ``sentinel_at`` (a
+    point no ray reaches) pads the shape (scene.padding_sentinel)."""
+    from lashgen.render.scene import bitmap_texture, padding_sentinel
 
-    write_hair_curves(hairs, path, sentinel)
+    real = sum(len(k["points"]) * (len(k["points"][0]) - 1) for k in hairs.kinds.values() if len(k["points"]))
+    sentinel = padding_sentinel(sentinel_at, real, 5)
+    written = write_hair_curves(hairs, path, sentinel)
+    assert written == real + len(sentinel) - 3, (written, real)
     rows = hair_rows(hairs)
     rows = np.concatenate([rows, np.repeat(rows[-1:], len(sentinel) - 3, axis=0)])
     tex = bitmap_texture(mi, np.repeat(rows[:, None, :], 2, axis=1), raw=True, nearest=True, wrap="clamp")

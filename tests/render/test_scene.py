@@ -89,7 +89,12 @@ def test_built_scene_holds_the_eye_the_lash_curve_and_one_sensor_per_camera(mi, 
     assert len(meshes) >= len(eye.meshes)  # the eye's meshes (and the rectangle lights)
     assert info.lash_shape is not None and info.lash_shape.id() == "lashes"
     ctrl = np.asarray(mi.traverse(scene)["lashes.control_points"])
-    assert len(ctrl) == (len(lashes) + 1) * (LASH_SAMPLES + 2) * 4  # every lash and the sentinel
+    # every lash, then the sentinel, which pads the shape to a power-of-two segment count (>= 4096)
+    assert len(ctrl) == (len(lashes) * (LASH_SAMPLES + 2) + len(info.sentinel)) * 4
+    segments = len(lashes) * (LASH_SAMPLES - 1) + len(info.sentinel) - 3
+    assert segments >= 4096 and segments & (segments - 1) == 0 and len(info.sentinel) >= LASH_SAMPLES + 2
+    assert len(info.curve_parameter(np.asarray(ctrl).reshape(-1, 4)[:len(lashes) * (LASH_SAMPLES + 2)]
+                                    .reshape(len(lashes), LASH_SAMPLES + 2, 4))) == len(ctrl)
     assert np.array_equal(info.eyelid, lashes.eyelid)
     bare, bare_info = build_scene(mi, eye, lashes, cams[:1], studio.lights, Look(), spp=1, target=studio.target,
                                   include_lashes=False, workdir=str(tmp_path / "bare"))
@@ -221,3 +226,35 @@ def test_blended_materials_are_split_off_the_faces_that_need_them_and_keep_the_i
         scene, _ = build_scene(mi, eye, lashes, [cam], studio.lights, Look(), spp=8, target=studio.target)
         means.append(np.asarray(mi.render(scene, spp=16, seed=2)).mean(axis=(0, 1)))
     assert np.allclose(means[0], means[1], rtol=0.02), means
+
+
+def test_scenes_of_one_structure_share_a_compiled_kernel(mi, eye, studio, tmp_path):
+    """Two scenes that differ in their lashes (other count, other colours), the camera's pose
+    and the lens, but not in which shapes, BSDFs and lights they hold, compile one path-tracing
+    kernel: the curve shape is padded to a fixed segment count and the drawn scalars are read
+    from memory, not compiled in (render.scene.make_parameters_opaque)."""
+    import drjit as dr
+
+    from lashgen.model import default_params, sample_lashes
+
+    def largest_kernel(seed, keep, shift, aperture):
+        cam = studio.cameras_at(24, 18)[0]
+        cam = Camera(cam.width, cam.height, cam.fov, cam.to_world @ np.diag([1.0, 1, 1, 1]) +
+                     np.pad(np.array([[shift], [0], [0]]), ((0, 1), (3, 0))), aperture, cam.focus_distance)
+        full = lash_curves(sample_lashes(default_params(), eye, seed), Look())
+        seg = full.control_points.shape[1] - 3
+        lashes = type(full)(full.control_points[:keep], full.rows[:keep * seg], full.eyelid[:keep])
+        scene, _ = build_scene(mi, eye, lashes, [cam], studio.lights, Look(), spp=1, target=studio.target,
+                               workdir=str(tmp_path / str(seed)))
+        dr.kernel_history()  # clear it
+        dr.eval(mi.render(scene, spp=1, seed=seed))
+        jit = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
+        return len(lashes), max(jit, key=lambda k: k["operation_count"])
+
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        n1, k1 = largest_kernel(1, 200, 0.0, 0.5)
+        n2, k2 = largest_kernel(2, 150, 0.7, 0.8)
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert n1 != n2 and k1["hash"] == k2["hash"] and k2["cache_hit"]

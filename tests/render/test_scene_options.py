@@ -44,7 +44,9 @@ def test_curves_over_a_stand_in_eye(mi, tmp_path, monkeypatch):
     assert info.lash_shape.id() == LASH_SHAPE_ID and info.lash_count == 1 and info.segments_per_lash == 15
     params = mi.traverse(scene)
     assert info.lash_curve_key in params and info.lash_texture_key == "lashes.bsdf.reflectance.data"
-    assert len(params[info.lash_curve_key]) == 2 * 18 * 4  # the lash and the sentinel
+    # the lash and the sentinel, which pads the shape to 4096 segments
+    assert len(params[info.lash_curve_key]) == (18 + len(info.sentinel)) * 4 and 15 + len(info.sentinel) - 3 == 4096
+    assert params[info.lash_texture_key].shape[0] == 4096  # one row per segment
     img = np.asarray(mi.render(scene, spp=4))
     from lashgen.render.scene import STAND_IN_EYE_ALBEDO
 
