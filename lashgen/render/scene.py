@@ -394,7 +394,7 @@ def lash_texture_key(look):
 def padded_segments(segments):
     """The segment count a curve shape of ``segments`` segments is padded to: the
     CURVE_SEGMENT_BUCKET or the next power of two above it."""
-    return max(CURVE_SEGMENT_BUCKET, 1 << int(np.ceil(np.log2(max(int(segments), 1)))))
+    return max(CURVE_SEGMENT_BUCKET, 1 << (max(int(segments), 1) - 1).bit_length())
 
 
 def padding_sentinel(centre, real_segments, min_points):

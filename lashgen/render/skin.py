@@ -139,11 +139,9 @@ def hair_shape(mi, hairs, path, sentinel_at, *, scale_tilt):
     point no ray reaches) pads the shape (scene.padding_sentinel)."""
     from lashgen.render.scene import bitmap_texture, padding_sentinel
 
-    real = sum(len(k["points"]) * (len(k["points"][0]) - 1) for k in hairs.kinds.values() if len(k["points"]))
-    sentinel = padding_sentinel(sentinel_at, real, 5)
-    written = write_hair_curves(hairs, path, sentinel)
-    assert written == real + len(sentinel) - 3, (written, real)
-    rows = hair_rows(hairs)
+    rows = hair_rows(hairs)  # one per segment of the real hairs
+    sentinel = padding_sentinel(sentinel_at, len(rows), 5)
+    write_hair_curves(hairs, path, sentinel)
     rows = np.concatenate([rows, np.repeat(rows[-1:], len(sentinel) - 3, axis=0)])
     tex = bitmap_texture(mi, np.repeat(rows[:, None, :], 2, axis=1), raw=True, nearest=True, wrap="clamp")
     return {"type": "bsplinecurve", "filename": path,

@@ -10,8 +10,8 @@ from lashgen.image import luminance
 from lashgen.model.prior import melanin_sigma_a
 from lashgen.render.curves import bspline_eval
 from lashgen.render.labels import label_pass
-from lashgen.render.scene import (LASH_SAMPLES, Look, build_scene, lash_curves, lash_segment_colours, light_dicts,
-                                  sensor_dict, sentinel_curve, vertex_normals, write_lash_curves)
+from lashgen.render.scene import (LASH_SAMPLES, LashCurves, Look, build_scene, lash_curves, lash_segment_colours,
+                                  light_dicts, sensor_dict, sentinel_curve, vertex_normals, write_lash_curves)
 
 
 def read_curves(path):
@@ -239,11 +239,12 @@ def test_scenes_of_one_structure_share_a_compiled_kernel(mi, eye, studio, tmp_pa
 
     def largest_kernel(seed, keep, shift, aperture):
         cam = studio.cameras_at(24, 18)[0]
-        cam = Camera(cam.width, cam.height, cam.fov, cam.to_world @ np.diag([1.0, 1, 1, 1]) +
-                     np.pad(np.array([[shift], [0], [0]]), ((0, 1), (3, 0))), aperture, cam.focus_distance)
+        to_world = np.array(cam.to_world, dtype=float)
+        to_world[0, 3] += shift  # the camera moved sideways
+        cam = Camera(cam.width, cam.height, cam.fov, to_world, aperture, cam.focus_distance)
         full = lash_curves(sample_lashes(default_params(), eye, seed), Look())
         seg = full.control_points.shape[1] - 3
-        lashes = type(full)(full.control_points[:keep], full.rows[:keep * seg], full.eyelid[:keep])
+        lashes = LashCurves(full.control_points[:keep], full.rows[:keep * seg], full.eyelid[:keep])
         scene, _ = build_scene(mi, eye, lashes, [cam], studio.lights, Look(), spp=1, target=studio.target,
                                workdir=str(tmp_path / str(seed)))
         dr.kernel_history()  # clear it
