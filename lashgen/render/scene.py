@@ -22,6 +22,7 @@ from lashgen.model.params import LASH_MODELS
 from lashgen.model.prior import melanin_sigma_a
 from lashgen.render import textures
 from lashgen.render.curves import control_points, curve_file_text
+from lashgen.render.lights import ENV_SIZE
 from lashgen.seeds import stream
 
 LASH_SAMPLES = 16  # centre-line points per lash -> 15 curve segments
@@ -35,9 +36,17 @@ DEFAULT_LIGHT_TARGET = (0.0, 1.5, 11.0)
 # Sensor clip range (mm): the rigs' cameras stand 60-200 mm from the eye; 1 mm .. 10 m keeps
 # every scene point inside it without costing depth precision that a curve hit would notice
 NEAR_CLIP_MM, FAR_CLIP_MM = 1.0, 10000.0
-# Environment map resolution: a vertical gradient only, so 32 rows carry it smoothly and
-# 64 columns keep Mitsuba's 2:1 latitude-longitude layout
-ENV_ROWS, ENV_COLUMNS = 32, 64
+# Environment map resolution: that of the procedural interiors (render.lights.ENV_SIZE).
+# The gradient rooms need far fewer texels, but Mitsuba compiles an envmap's size into the
+# path tracer, so one size lets a gradient-lit and an interior-lit sample share a kernel
+ENV_ROWS, ENV_COLUMNS = ENV_SIZE
+# The emitters every scene with an eye holds at least: synth's lighting kinds have up to 3
+# rectangles (the studio rig) and 1 ring. Dark, never-sampled emitters hidden inside the
+# eyeball make up the difference (``dark_lights``), since Mitsuba compiles the number of
+# emitters and each one's kind into the path tracer: so padded, the kinds share one kernel
+EMITTER_LAYOUT = {"rectangle": 3, "ring": 1}
+# A dark emitter's size (mm): far inside the eyeball, which no ray enters
+DARK_EMITTER_MM = 1e-3
 # Mitsuba's hair BSDF cuticle tilt (degrees): its own default, the 2-3 deg of human hair
 # scales in Marschner et al. 2003 (see shared/reference/mitsuba-notes.md)
 HAIR_SCALE_TILT_DEG = 2.0
@@ -45,12 +54,12 @@ HAIR_SCALE_TILT_DEG = 2.0
 # module's floor) with its control points 1 um apart
 SENTINEL_STEP_MM = 1e-3
 MIN_CURVE_RADIUS_MM = 1e-4
-# Every curve shape is padded, by a longer sentinel, to 4096, 8192, 16384... segments. Mitsuba
+# Every curve shape is padded, by a longer sentinel, to 8192, 16384... segments. Mitsuba
 # compiles the size of a curve's colour texture (one row per segment) into the path-tracing
 # kernel as a constant; with a few fixed sizes, samples of the same scene structure share one
 # compiled kernel instead of compiling their own for 1.3-1.6 s (docs/performance.md, "Kernel
-# compilation")
-CURVE_SEGMENT_BUCKET = 4096
+# compilation"). 8192 holds 546 lashes of 15 segments: synth draws 150-320
+CURVE_SEGMENT_BUCKET = 8192
 # The grey stand-in eye of the appearance fit: a diffuse skin-like reflectance (the middle of
 # textures.skin_tone's light-to-medium range) that only occludes and bounces light onto the
 # lashes; the light a view sees of the real eye comes from its photo, not from this colour
@@ -492,6 +501,8 @@ def light_dicts(mi, rig_lights, target, *, scale=1.0, sampling="uniform"):
     out = {}
     for i, light in enumerate(rig_lights):
         weight = {"sampling_weight": max(powers[i] / mean, 1e-3)} if sampling == "power" else {}
+        if light.get("dark"):  # a stand-in that only pads the scene (dark_lights): never sampled
+            weight = {"sampling_weight": 0.0}
         name = light.get("name", f"light{i}")
         rgb = _colour(light.get("colour_temperature", 6500))
         if light["type"] == "rectangle":
@@ -523,6 +534,38 @@ def light_dicts(mi, rig_lights, target, *, scale=1.0, sampling="uniform"):
             # Mitsuba envmaps are +y up in their local frame already
             out[f"env_{name}"] = {"type": "envmap", **weight, "bitmap": mi.Bitmap(np.ascontiguousarray(env))}
     return out
+
+
+# The order in which a scene's lights are handed to Mitsuba: its emitters' ids follow it,
+# and Mitsuba compiles the environment's id into the path tracer
+LIGHT_ORDER = {"environment": 0, "procedural_environment": 0, "rectangle": 1, "ring": 2}
+
+
+def dark_lights(rig_lights, at, layout=None):
+    """Rig light dicts of the dark lights that bring ``rig_lights`` up to ``layout``
+    (EMITTER_LAYOUT: lights of each type): each of radiance 0 and marked ``dark`` (light_dicts
+    gives it sampling weight 0, so light sampling never picks it), a DARK_EMITTER_MM speck at
+    ``at``, a point inside the opaque eyeball that no ray reaches. The image is unchanged."""
+    layout = EMITTER_LAYOUT if layout is None else layout
+    at = np.asarray(at, dtype=float)
+    out = []
+    for kind, wanted in layout.items():
+        for i in range(max(wanted - sum(x["type"] == kind for x in rig_lights), 0)):
+            light = {"name": f"dark_{kind}{i}", "type": kind, "dark": True, "radiance": 0.0,
+                     "position": at.tolist(), "target": (at + [0.0, 0.0, 1.0]).tolist()}
+            if kind == "rectangle":
+                light["size"] = [DARK_EMITTER_MM, DARK_EMITTER_MM]
+            elif kind == "ring":
+                light.update(radius=DARK_EMITTER_MM, width=DARK_EMITTER_MM / 2)
+            else:
+                raise LashgenError(f"dark_lights: no dark stand-in for light type {kind!r}")
+            out.append(light)
+    return out
+
+
+def ordered_lights(rig_lights):
+    """The lights in LIGHT_ORDER (stable within a type)."""
+    return sorted(rig_lights, key=lambda x: LIGHT_ORDER.get(x["type"], len(LIGHT_ORDER)))
 
 
 def sensor_dict(mi, camera, *, spp, sampler="independent", seed=0):
@@ -578,7 +621,9 @@ def build_scene(mi, eye, lashes, cameras, lights, look, *, spp=64, max_depth=8, 
                                                  "rr_depth": int(rr_depth), "hide_emitters": bool(hide_emitters)}}
         for i, cam in enumerate(cameras):
             scene[f"sensor_{i:02d}"] = sensor_dict(mi, cam, spp=spp, sampler=sampler)
-        scene.update(light_dicts(mi, lights, target, scale=light_scale, sampling=light_sampling))
+        if include_eye and stand_in_eye is None and eye is not None:
+            lights = list(lights) + dark_lights(lights, eye.eyeball_center)
+        scene.update(light_dicts(mi, ordered_lights(lights), target, scale=light_scale, sampling=light_sampling))
         info = SceneInfo(tmpdir=workdir or "")
         if stand_in_eye is not None:
             scene["eye"] = {"type": "obj", "filename": str(stand_in_eye),

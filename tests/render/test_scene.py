@@ -10,7 +10,7 @@ from lashgen.image import luminance
 from lashgen.model.prior import melanin_sigma_a
 from lashgen.render.curves import bspline_eval
 from lashgen.render.labels import label_pass
-from lashgen.render.scene import (LASH_SAMPLES, LashCurves, Look, build_scene, lash_curves, lash_segment_colours,
+from lashgen.render.scene import (CURVE_SEGMENT_BUCKET, LASH_SAMPLES, LashCurves, Look, build_scene, lash_curves, lash_segment_colours,
                                   light_dicts, sensor_dict, sentinel_curve, vertex_normals, write_lash_curves)
 
 
@@ -89,10 +89,10 @@ def test_built_scene_holds_the_eye_the_lash_curve_and_one_sensor_per_camera(mi, 
     assert len(meshes) >= len(eye.meshes)  # the eye's meshes (and the rectangle lights)
     assert info.lash_shape is not None and info.lash_shape.id() == "lashes"
     ctrl = np.asarray(mi.traverse(scene)["lashes.control_points"])
-    # every lash, then the sentinel, which pads the shape to a power-of-two segment count (>= 4096)
+    # every lash, then the sentinel, which pads the shape to a power-of-two segment count (>= CURVE_SEGMENT_BUCKET)
     assert len(ctrl) == (len(lashes) * (LASH_SAMPLES + 2) + len(info.sentinel)) * 4
     segments = len(lashes) * (LASH_SAMPLES - 1) + len(info.sentinel) - 3
-    assert segments >= 4096 and segments & (segments - 1) == 0 and len(info.sentinel) >= LASH_SAMPLES + 2
+    assert segments >= CURVE_SEGMENT_BUCKET and segments & (segments - 1) == 0 and len(info.sentinel) >= LASH_SAMPLES + 2
     assert len(info.curve_parameter(np.asarray(ctrl).reshape(-1, 4)[:len(lashes) * (LASH_SAMPLES + 2)]
                                     .reshape(len(lashes), LASH_SAMPLES + 2, 4))) == len(ctrl)
     assert np.array_equal(info.eyelid, lashes.eyelid)
@@ -228,16 +228,25 @@ def test_blended_materials_are_split_off_the_faces_that_need_them_and_keep_the_i
     assert np.allclose(means[0], means[1], rtol=0.02), means
 
 
+def ring_lit(cam, target):
+    """Synth's ring lighting kind: a ring light around the lens and a dim room."""
+    return [{"name": "ring", "type": "ring", "position": cam.origin.tolist(), "target": list(target),
+             "radius": 40.0, "width": 10.0, "radiance": 4.0, "colour_temperature": 5600},
+            {"name": "room", "type": "environment", "top": 0.05, "bottom": 0.02, "colour_temperature": 5000}]
+
+
 def test_scenes_of_one_structure_share_a_compiled_kernel(mi, eye, studio, tmp_path):
-    """Two scenes that differ in their lashes (other count, other colours), the camera's pose
-    and the lens, but not in which shapes, BSDFs and lights they hold, compile one path-tracing
-    kernel: the curve shape is padded to a fixed segment count and the drawn scalars are read
-    from memory, not compiled in (render.scene.make_parameters_opaque)."""
+    """Two scenes that differ in their lashes (other count, other colours), the camera's pose,
+    the lens and the lighting kind (the studio rig's three rectangles and gradient room
+    against a ring light and a room), but not in which eye shapes and BSDFs they hold,
+    compile one path-tracing kernel: the curve shape is padded to a fixed segment count, the
+    drawn scalars are read from memory, not compiled in (render.scene.make_parameters_opaque),
+    and dark lights pad each scene to one emitter layout (render.scene.dark_lights)."""
     import drjit as dr
 
     from lashgen.model import default_params, sample_lashes
 
-    def largest_kernel(seed, keep, shift, aperture):
+    def largest_kernel(seed, keep, shift, aperture, ring):
         cam = studio.cameras_at(24, 18)[0]
         to_world = np.array(cam.to_world, dtype=float)
         to_world[0, 3] += shift  # the camera moved sideways
@@ -245,7 +254,8 @@ def test_scenes_of_one_structure_share_a_compiled_kernel(mi, eye, studio, tmp_pa
         full = lash_curves(sample_lashes(default_params(), eye, seed), Look())
         seg = full.control_points.shape[1] - 3
         lashes = LashCurves(full.control_points[:keep], full.rows[:keep * seg], full.eyelid[:keep])
-        scene, _ = build_scene(mi, eye, lashes, [cam], studio.lights, Look(), spp=1, target=studio.target,
+        lights = ring_lit(cam, studio.target) if ring else studio.lights
+        scene, _ = build_scene(mi, eye, lashes, [cam], lights, Look(), spp=1, target=studio.target,
                                workdir=str(tmp_path / str(seed)))
         dr.kernel_history()  # clear it
         dr.eval(mi.render(scene, spp=1, seed=seed))
@@ -254,8 +264,36 @@ def test_scenes_of_one_structure_share_a_compiled_kernel(mi, eye, studio, tmp_pa
 
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     try:
-        n1, k1 = largest_kernel(1, 200, 0.0, 0.5)
-        n2, k2 = largest_kernel(2, 150, 0.7, 0.8)
+        n1, k1 = largest_kernel(1, 200, 0.0, 0.5, False)
+        n2, k2 = largest_kernel(2, 150, 0.7, 0.8, True)
     finally:
         dr.set_flag(dr.JitFlag.KernelHistory, False)
     assert n1 != n2 and k1["hash"] == k2["hash"] and k2["cache_hit"]
+
+
+def test_dark_lights_pad_the_scene_and_leave_the_image_unchanged(mi, eye, studio, monkeypatch):
+    """A ring-lit scene gets the dark rectangles that bring it to the studio rig's emitter
+    count; they are never sampled and never seen, so the image's mean is that of the scene
+    without them, and no pixel turns non-finite."""
+    from lashgen.render import scene as scene_module
+    from lashgen.render.scene import EMITTER_LAYOUT, dark_lights
+
+    cam = studio.cameras_at(48, 36)[0]
+    lights = ring_lit(cam, studio.target)
+    dark = dark_lights(lights, eye.eyeball_center)
+    assert [x["type"] for x in dark] == ["rectangle"] * EMITTER_LAYOUT["rectangle"]
+    assert all(d["sampling_weight"] == 0.0 for d in (light_dicts(mi, dark, studio.target, sampling=mode)[k]["emitter"]
+                                                     for mode in ("uniform", "power") for k in ("light_dark_rectangle0",)))
+    assert dark_lights(studio.lights, eye.eyeball_center) == [
+        {"name": "dark_ring0", "type": "ring", "dark": True, "radiance": 0.0, "position": eye.eyeball_center.tolist(),
+         "target": (eye.eyeball_center + [0, 0, 1]).tolist(), "radius": scene_module.DARK_EMITTER_MM,
+         "width": scene_module.DARK_EMITTER_MM / 2}]
+    means = []
+    for layout in (EMITTER_LAYOUT, {}):
+        monkeypatch.setattr(scene_module, "EMITTER_LAYOUT", layout)
+        scene, _ = build_scene(mi, eye, None, [cam], lights, Look(), spp=8, target=studio.target)
+        assert len(scene.emitters()) == (5 if layout else 2)
+        img = np.asarray(mi.render(scene, spp=256, seed=3))
+        assert np.isfinite(img).all()
+        means.append(img.mean(axis=(0, 1)))
+    assert np.allclose(means[0], means[1], rtol=0.02), means
