@@ -6,10 +6,13 @@ the samples it is told to, one at a time; the two processes take turns on the sa
 pair is a paired measurement. After one untimed warm-up sample each, every index is
 rendered ``--repeats`` times by each side (alternating which side goes first) and the
 fastest of a side's repeats is its time for that sample (other jobs only ever add time).
+That leaves out kernel compilation (a repeat finds its kernel compiled). With
+``--with-compilation`` each side starts with an empty drjit kernel cache and a sample's time is
+its first render, compilation included, as a ``lashgen synth`` worker pays it.
 
     python tools/bench_sample_cost.py --before /path/to/old/checkout --after . \\
         --k 6 --spp 42 [--width 640 --height 480] [--threads 1] [--repeats 2] \\
-        [--sampler multijitter] [--after-config JSON]
+        [--sampler multijitter] [--after-config JSON] [--with-compilation]
 
 Prints, per sample, both sides' seconds of ``encode_sample`` (everything a worker does:
 geometry, scene, path tracing, labels, keypoints, encoding; not the driver's file writes)
@@ -46,8 +49,10 @@ for line in sys.stdin:
 class Side:
     """One checkout's rendering process."""
 
-    def __init__(self, root, image, seed, threads, overrides=None):
+    def __init__(self, root, image, seed, threads, overrides=None, empty_kernel_cache=False):
         env = dict(os.environ, PYTHONPATH=os.path.abspath(root), LASHGEN_THREADS=str(threads))
+        if empty_kernel_cache:  # drjit keeps compiled kernels in $HOME/.drjit
+            env["HOME"] = tempfile.mkdtemp(prefix="lashgen-cost-home-")
         self.proc = subprocess.Popen([sys.executable, "-c", CHILD, json.dumps(image), str(seed),
                                       json.dumps(overrides or {})], env=env,
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
@@ -85,14 +90,20 @@ def main(argv=None):
     ap.add_argument("--after-config", type=json.loads, default=None,
                     help='synth config overrides of the measured side, JSON by section, e.g. '
                          '\'{"lighting": {"kinds": {"rig": 1, "environment": 0, "window": 0, "ring": 0}}}\'')
+    ap.add_argument("--with-compilation", action="store_true",
+                    help="each side starts with an empty kernel cache; a sample's time is its first render")
     ap.add_argument("--json", default=None, help="also write every timing here")
     a = ap.parse_args(argv)
+    if a.with_compilation:
+        a.repeats = 1
     image = {"width": a.width, "height": a.height, "spp": a.spp, **({"sampler": a.sampler} if a.sampler else {})}
-    sides = {"before": Side(a.before, image, a.seed, a.threads), "after": Side(a.after, image, a.seed, a.threads, a.after_config)}
+    sides = {"before": Side(a.before, image, a.seed, a.threads, empty_kernel_cache=a.with_compilation),
+             "after": Side(a.after, image, a.seed, a.threads, a.after_config, empty_kernel_cache=a.with_compilation)}
     if a.after_config:
         print(f"measured side's config overrides: {json.dumps(a.after_config)}")
     print(f"load average at start {load():.2f}; {a.width}x{a.height}, {a.spp} spp, {a.threads} thread(s), "
-          f"sampler {a.sampler or 'of each side'}, {a.repeats} repeats, samples 0-{a.k - 1} of seed {a.seed}", flush=True)
+          f"sampler {a.sampler or 'of each side'}, {a.repeats} repeats, samples 0-{a.k - 1} of seed {a.seed}"
+          + (", compilation included (first renders, empty kernel caches)" if a.with_compilation else ""), flush=True)
     for s in sides.values():
         s.render(10_000)  # warm-up: kernels compiled, texture banks built
     rows = []

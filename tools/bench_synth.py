@@ -53,12 +53,12 @@ def synth_cmd(out, n, args, workers=1):
             "--width", str(args.width), "--height", str(args.height), "--spp", str(args.spp), "--workers", str(workers)]
 
 
-def timed_run(cmd, *, cpu=False):
+def timed_run(cmd, *, cpu=False, env=None, cwd=None):
     """Wall seconds of a command (and, with cpu, the CPU-seconds of it and its waited-for
     descendants: the local backend's workers, not Ray's actors)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, env=env, cwd=cwd)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     used = after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime
@@ -327,8 +327,8 @@ for i in range(a["k"]):
 
 
 # (sampler, spp, max_depth, rr_depth, light sampling, denoise). spp the samplers accept as
-# given: squares (stratified, multijitter), squares of primes (orthogonal), squares of powers
-# of two (ldsampler)
+# given: squares (stratified), products n (n + 0 or 1) (multijitter: 30, 42), squares of primes
+# (orthogonal), powers of 4 (ldsampler: 32 renders 64)
 VARIANTS = [("independent", 64, 8, 5, "uniform", "off"),
             ("multijitter", 49, 8, 5, "uniform", "off"), ("multijitter", 36, 8, 5, "uniform", "off"),
             ("independent", 64, 8, 5, "power", "off"), ("multijitter", 49, 8, 5, "power", "off"),
@@ -360,6 +360,15 @@ def quality(args):
                 print(line.rstrip(), flush=True)
     if p.wait():
         raise SystemExit("quality: the render process failed")
+    # a sampler rounds some counts (ldsampler to powers of 4, multijitter and stratified to
+    # grids): name each variant by what it rendered, not what it was asked for
+    for v in variants:
+        got = {r["spp"] for r in rows if r["variant"] == v["name"]}
+        if got and got != {v["spp"]}:
+            new = v["name"].replace(f" {v['spp']} spp", f" {v['spp']} -> {'/'.join(map(str, sorted(got)))} spp")
+            for r in rows:
+                r["variant"] = new if r["variant"] == v["name"] else r["variant"]
+            v["name"] = new
     base = variants[0]["name"]
     scored = [r for r in rows if r["rep"] == 0]
     by = {v["name"]: [r for r in scored if r["variant"] == v["name"]] for v in variants}
@@ -522,9 +531,12 @@ FORMER_SETTINGS = {"image": {"sampler": "independent", "spp": 64, "light_samplin
 
 
 def settings(args):
-    """Former settings and worker layout against today's defaults, end to end, paired."""
+    """Former settings and worker layout against today's defaults, end to end, paired; with
+    --former-code, the former side runs that checkout's code (e.g. from before kernel sharing)."""
     today = "today's defaults" + (f" with {args.config}" if args.config else "")
-    runs = {"former: independent 64 spp, uniform lights, 1 worker": [], today: []}
+    former_name = "former: independent 64 spp, uniform lights, 1 worker" + (
+        f", code of {args.former_code}" if args.former_code else "")
+    runs = {former_name: [], today: []}
     with tempfile.TemporaryDirectory() as tmp:
         former = Path(tmp) / "former.json"
         former.write_text(json.dumps(FORMER_SETTINGS))
@@ -540,8 +552,17 @@ def settings(args):
                     cmd += ["--config", str(former), "--workers", "1"]
                 elif args.config:
                     cmd += ["--config", str(changed)]
+                # drjit keeps compiled kernels in $HOME/.drjit: each run gets an empty one, so
+                # that every run compiles its kernels as a user's first run does
+                home = Path(tmp) / f"home_{rep}_{len(runs[name])}_{name[:6]}"
+                home.mkdir()
+                env, cwd = {**os.environ, "HOME": str(home)}, None
+                if name.startswith("former") and args.former_code:
+                    # that checkout's package first; run from elsewhere, so that `-m` does not
+                    # put this checkout's folder before it
+                    env["PYTHONPATH"], cwd = os.path.abspath(args.former_code), tmp
                 l0 = load()
-                wall, cpu = timed_run(cmd, cpu=True)
+                wall, cpu = timed_run(cmd, cpu=True, env=env, cwd=cwd)
                 runs[name].append(wall)
                 print(f"round {rep + 1}, {name}: {wall:.0f} s = {60.0 * args.k / wall:.2f} images/min "
                       f"({cpu / args.k:.1f} CPU-s per image) [{l0} -> {load()}]", flush=True)
@@ -575,6 +596,7 @@ def main():
     ap.add_argument("--height", type=int)
     ap.add_argument("--spp", type=int)
     ap.add_argument("--sizes", type=int, nargs="+", default=[50, 500])
+    ap.add_argument("--former-code", help="settings: a checkout whose code runs the former side")
     ap.add_argument("--config", help="settings: a JSON config applied to today's side, e.g. "
                     "'{\"image\": {\"spp\": 30}}'")
     args = ap.parse_args()

@@ -6,8 +6,9 @@ instances or the lash parameters).
 
 Geometry is built in the left eye's frame (skinmap.SkinFeatures, mm) on the procedural skin
 mesh and mirrored for a right eye, as region.build_eye_region does. Given the cameras, only
-the hairs one of them may see are built (``visible_hairs``): the others are dropped after
-their random draws, before the skin lookups that cost most of the time. Every hair is a short
+the hairs one of them may see are built (``visible_hairs``), and of the vellus hairs only those
+one of them resolves (``resolved_hairs``): the others are dropped after their random draws,
+before the skin lookups that cost most of the time. Every hair is a short
 curved centre line leaving the skin at a low angle and bending back towards it.
 
 Figures (anthropometry.md has none on brows or vellus hair, so each is a choice, set to look
@@ -22,6 +23,7 @@ right at the 20 um per pixel of a native capture and named as such):
 """
 
 from dataclasses import dataclass, field
+import functools
 
 import numpy as np
 
@@ -37,6 +39,14 @@ VELLUS_REACH = (24.0, 22.0)  # mm, half-axes of the ellipse around the eye holdi
 # seed 0, median 0.98 L for brows, 0.89 L for vellus); the rest leaves room for the push
 # that keeps every point above the skin
 HAIR_REACH = 1.25
+# A vellus hair is built only where a camera resolves it: where its diameter spans at least
+# this share of one of the camera's pixels at the hair's depth. Vellus is sparse, thin
+# (12-25 um) and light, so the hairs under half a pixel change an image less than its render
+# noise: at synth's 640x480 (50-75 um per pixel) they changed samples 1 and 3 of seed 0 by
+# 0.7-0.9 8-bit levels RMSE against 4.8-6.1 of noise at 42 spp, and cost 6 % of a sample's
+# path tracing (docs/performance.md). A capture's 20 um pixels keep them all. Brows (50-90 um)
+# are dense and dark, so sub-pixel brow hairs still darken the brow together: they are all kept.
+VELLUS_MIN_PIXELS = 0.5
 
 
 @dataclass
@@ -147,12 +157,13 @@ def _grow(surface, x, y, z, phi, length, elevation, radius, points, rng, visible
     there), heading at angle phi (rad, in the xy plane, 0 = lateral) and leaving the skin at
     ``elevation`` (rad), bending back towards it; radii (m, points) tapering to 30 % at the
     tip; and keep (n,) bool, the hairs grown (m of the n given): those ``visible`` (a
-    function of roots (n, 3) and lengths (n,) mm, see skin_hairs) keeps, all without it.
+    function of roots (n, 3), lengths (n,) and root radii (n,) mm, see skin_hairs) keeps, all
+    without it.
     Every draw is made for all n hairs, so the kept ones are what they are without culling."""
     bend = rng.uniform(0.6, 1.0, len(x)) * 2 * np.sin(elevation)  # tip ends 0-40 % of L sin(a) above
     keep = np.ones(len(x), bool)
     if visible is not None:
-        keep = np.asarray(visible(np.stack([x, y, z], axis=1), length), bool)
+        keep = np.asarray(visible(np.stack([x, y, z], axis=1), length, radius), bool)
         x, y, z, phi, length, elevation, radius, bend = (a[keep] for a in (x, y, z, phi, length, elevation, radius,
                                                                             bend))
     n = surface.normal(x, y)
@@ -248,13 +259,30 @@ def visible_hairs(roots, length, cameras):
     return keep
 
 
-def skin_hairs(eye, rng, settings=None, *, brow_melanin=DEFAULT_BROW_MELANIN, cameras=None):
+def resolved_hairs(roots, radius, cameras, min_pixels):
+    """Which hairs some camera resolves: (n,) bool, True where the hair's diameter (2 x its
+    root ``radius``, mm) spans at least ``min_pixels`` of that camera's pixel at the root's
+    depth (the camera's horizontal field of view over its width)."""
+    roots = np.asarray(roots, dtype=np.float64)
+    diameter = 2.0 * np.asarray(radius, dtype=np.float64)
+    keep = np.zeros(len(roots), bool)
+    for cam in cameras:
+        depth = (roots - cam.origin) @ cam.forward
+        pixel = 2.0 * np.maximum(depth, 1e-9) * np.tan(np.radians(cam.fov) / 2.0) / cam.width
+        keep |= (depth > 0) & (diameter >= min_pixels * pixel)
+    return keep
+
+
+def skin_hairs(eye, rng, settings=None, *, brow_melanin=DEFAULT_BROW_MELANIN, cameras=None,
+               vellus_min_pixels=VELLUS_MIN_PIXELS):
     """Brow and vellus hairs of a procedural eye region (Hairs, eye frame); an empty Hairs
     for a registered mesh. ``brow_melanin`` (eumelanin, pheomelanin) of the brow, each hair
     varying by +-15 %. ``cameras`` (lashgen.camera.Camera, in the eye's frame): only the
-    hairs one of them may see (``visible_hairs``) are built, the others are dropped after
-    their draws and before their geometry, so the kept hairs are the same, bit for bit, as
-    without ``cameras``; None keeps every hair."""
+    hairs one of them may see (``visible_hairs``) are built, and of the vellus hairs only
+    those one of them resolves (``resolved_hairs`` at ``vellus_min_pixels``; 0 keeps every
+    vellus hair in view); the others are dropped after their draws and before their
+    geometry, so the kept hairs are the same, bit for bit, as without ``cameras``; None keeps
+    every hair."""
     s = settings or BrowSettings()
     features = skin_features(eye)
     out = Hairs()
@@ -266,11 +294,19 @@ def skin_hairs(eye, rng, settings=None, *, brow_melanin=DEFAULT_BROW_MELANIN, ca
     if cameras is not None:
         cameras = list(cameras)
 
-        def visible(roots, length):  # roots in the left eye's frame
-            return visible_hairs(roots * flip, length, cameras)
+        def visible(roots, length, radius, min_pixels):  # roots in the left eye's frame
+            if min_pixels <= 0:
+                return visible_hairs(roots * flip, length, cameras)
+            keep = np.zeros(len(roots), bool)
+            for cam in cameras:  # in view of, and resolved by, the same camera
+                keep |= visible_hairs(roots * flip, length, [cam]) & resolved_hairs(roots * flip, radius, [cam],
+                                                                                    min_pixels)
+            return keep
 
     for kind, make in (("brow", brow_hairs), ("vellus", vellus_hairs)):
-        pts, radii, keep = make(surface, features, rng, s, visible)
+        within = None if visible is None else functools.partial(
+            visible, min_pixels=vellus_min_pixels if kind == "vellus" else 0.0)
+        pts, radii, keep = make(surface, features, rng, s, within)
         n = len(keep)  # the melanin is drawn for every hair on the skin, kept or not
         if kind == "brow":
             mel = np.asarray(brow_melanin, float)[None] * rng.uniform(0.85, 1.15, (n, 1))
@@ -280,7 +316,7 @@ def skin_hairs(eye, rng, settings=None, *, brow_melanin=DEFAULT_BROW_MELANIN, ca
     return out
 
 
-def person_hairs(eye, drawn, rng, *, lash_melanin=None, cameras=None):
+def person_hairs(eye, drawn, rng, *, lash_melanin=None, cameras=None, vellus_min_pixels=VELLUS_MIN_PIXELS):
     """The hairs of a person drawn by ``draw_hair`` (``drawn``, its dict): their brow's
     melanin is the mean of ``lash_melanin`` ((n, 2) eumelanin, pheomelanin of the lashes'
     points; DEFAULT_BROW_MELANIN without lashes) times ``brow_melanin_scale``; ``rng`` draws
@@ -290,4 +326,5 @@ def person_hairs(eye, drawn, rng, *, lash_melanin=None, cameras=None):
     settings = BrowSettings(**{k: tuple(v) if isinstance(v, list) else v for k, v in h.items()})
     mel = np.asarray(lash_melanin if lash_melanin is not None else [], dtype=np.float64).reshape(-1, 2)
     mel = mel.mean(axis=0) if len(mel) else np.asarray(DEFAULT_BROW_MELANIN)
-    return skin_hairs(eye, rng, settings, brow_melanin=mel * scale, cameras=cameras)
+    return skin_hairs(eye, rng, settings, brow_melanin=mel * scale, cameras=cameras,
+                      vellus_min_pixels=vellus_min_pixels)

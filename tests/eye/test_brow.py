@@ -8,8 +8,8 @@ import pytest
 
 from lashgen.eye import Morphology, build_eye_region
 from lashgen.camera import Camera, in_frustum, look_at
-from lashgen.eye.brow import (HAIR_RANGES, HAIR_REACH, MARGIN_CLEARANCE, BrowSettings, SkinSurface, draw_hair,
-                              skin_hairs, visible_hairs)
+from lashgen.eye.brow import (HAIR_RANGES, HAIR_REACH, MARGIN_CLEARANCE, VELLUS_MIN_PIXELS, BrowSettings,
+                              SkinSurface, draw_hair, resolved_hairs, skin_hairs, visible_hairs)
 from lashgen.eye.skinmap import skin_features, to_uv
 
 
@@ -145,7 +145,7 @@ def test_culling_drops_only_hairs_out_of_view_and_keeps_the_rest_unchanged(side,
     # a narrow view of the brow's tail and the skin below it (lateral: +x on a left eye, -x on a right one)
     aim = np.array([sign * (f.lateral_canthus[0] + 4.0), f.brow_low + 2.0, 10.0])
     cam = _camera(aim + [0, 0, 150], aim, 3.0)
-    cut = skin_hairs(eye, np.random.default_rng(3), cameras=[cam])
+    cut = skin_hairs(eye, np.random.default_rng(3), cameras=[cam], vellus_min_pixels=0)
     for kind in ("brow", "vellus"):
         a, b = _rows(full, kind), _rows(cut, kind)
         assert set(b) <= set(a)  # every kept hair is an uncut one, bit for bit
@@ -163,13 +163,47 @@ def test_culling_drops_only_hairs_out_of_view_and_keeps_the_rest_unchanged(side,
     assert len(cut.kinds["brow"]["points"]) < 0.8 * len(full.kinds["brow"]["points"])
     assert len(cut.kinds["vellus"]["points"]) < 0.1 * len(full.kinds["vellus"]["points"])
     # a view of the whole region keeps every hair: the same hairs as without cameras
-    wide = skin_hairs(eye, np.random.default_rng(3), cameras=[_camera([0, 5, 200], [0, 5, 0], 40.0)])
+    wide = skin_hairs(eye, np.random.default_rng(3), cameras=[_camera([0, 5, 200], [0, 5, 0], 40.0)],
+                      vellus_min_pixels=0)
     for kind in ("brow", "vellus"):
         for key in ("points", "radii", "melanin"):
             assert np.array_equal(wide.kinds[kind][key], full.kinds[kind][key])
     # a camera looking away keeps none
-    away = skin_hairs(eye, np.random.default_rng(3), cameras=[_camera([0, 0, -150], [0, 0, -300], 10.0)])
+    away = skin_hairs(eye, np.random.default_rng(3), cameras=[_camera([0, 0, -150], [0, 0, -300], 10.0)],
+                      vellus_min_pixels=0)
     assert len(away) == 0 and away.kinds["brow"]["points"].shape == (0, 5, 3)
+
+
+def test_resolved_hairs_compare_a_hair_with_the_pixel_at_its_depth():
+    cam = _camera([0, 0, 200], [0, 0, 0], 2 * np.degrees(np.arctan(16.0 / 200)))  # 32 mm over 320 px
+    roots = np.array([[0, 0, 0], [0, 0, 100], [0, 0, 300]])  # 0.1 mm pixels at the target, 0.05 nearer
+    radius = np.full(3, 0.025)  # 50 um thick: half a 0.1 mm pixel
+    assert resolved_hairs(roots, radius, [cam], 0.5).tolist() == [True, True, False]  # the last is behind it
+    assert resolved_hairs(roots, radius, [cam], 0.6).tolist() == [False, True, False]
+    sharp = Camera(1280, 960, cam.fov, cam.to_world)  # 4x the pixels: 25 um ones
+    assert resolved_hairs(roots[:1], radius[:1] / 3, [cam, sharp], 0.5).all()
+
+
+def test_vellus_hair_is_built_where_a_camera_resolves_it(left):
+    """The same view at synth's 640x480, at twice that and at a capture's pixel size: vellus
+    hairs (12-25 um) under half a pixel are dropped, none at 62 um pixels, some at 31 um, none
+    at 20 um; every brow hair is kept; the kept ones are uncut ones."""
+    f = skin_features(left)
+    aim = np.array([0.5 * (f.medial_canthus[0] + f.lateral_canthus[0]), 5.0, 10.0])
+    fov = 2 * np.degrees(np.arctan(20.0 / 180))  # 40 mm wide at 180 mm
+    coarse = Camera(640, 480, fov, look_at(aim + [0, 0, 180], aim, [0, 1, 0]))
+    middle, fine = Camera(1280, 960, fov, coarse.to_world), Camera(2048, 1536, fov, coarse.to_world)
+    every = skin_hairs(left, np.random.default_rng(3), cameras=[coarse], vellus_min_pixels=0)
+    drawn = {c.width: skin_hairs(left, np.random.default_rng(3), cameras=[c]) for c in (coarse, middle, fine)}
+    n = {w: len(h.kinds["vellus"]["points"]) for w, h in drawn.items()}
+    total = len(every.kinds["vellus"]["points"])
+    assert total > 100 and n[640] == 0 and 0.3 * total < n[1280] < total and n[2048] == total
+    assert set(_rows(drawn[1280], "vellus")) <= set(_rows(every, "vellus"))
+    # at 1280 px a pixel is ~30 um at the skin: the kept hairs are >= ~15 um thick
+    assert (2 * drawn[1280].kinds["vellus"]["radii"][:, 0] >= VELLUS_MIN_PIXELS * 0.029).all()
+    for h in drawn.values():
+        for key in ("points", "radii", "melanin"):
+            assert np.array_equal(h.kinds["brow"][key], every.kinds["brow"][key])
 
 
 def test_hair_draw_follows_its_ranges():
