@@ -147,7 +147,8 @@ def _hair_parts(spec):
 
     eye = build_eye_region(Morphology.from_dict(spec.morphology))
     lashes = sample_lashes(LashSetParams.from_dict(spec.params), eye, spec.lash_seed)
-    return _skin_hairs(spec, eye, lashes, cull=False), _skin_hairs(spec, eye, lashes)
+    return (_skin_hairs(spec, eye, lashes, cull=False), _skin_hairs(spec, eye, lashes, vellus_min_pixels=0),
+            _skin_hairs(spec, eye, lashes))
 
 
 def test_culling_keeps_what_the_camera_sees_and_an_in_frame_brow_as_it_was():
@@ -155,8 +156,11 @@ def test_culling_keeps_what_the_camera_sees_and_an_in_frame_brow_as_it_was():
 
     cfg = tiny_config()
     spec = draw_spec(cfg, 0, 2)  # seed 0's sample 2: every brow hair has a point in the frame
-    full, cut = _hair_parts(spec)
+    full, cut, lod = _hair_parts(spec)
     cam = Camera.from_dict(spec.camera)
+    # this tiny image's pixels are ~0.4 mm at the eye: it resolves no vellus hair, so it gets none
+    assert len(lod.kinds["vellus"]["points"]) == 0 and len(full.kinds["vellus"]["points"]) > 50
+    assert np.array_equal(lod.kinds["brow"]["points"], cut.kinds["brow"]["points"])
     assert in_frustum(full.kinds["brow"]["points"], **cam.view()).any(axis=1).all()
     for key in ("points", "radii", "melanin"):
         assert np.array_equal(cut.kinds["brow"][key], full.kinds["brow"][key])
