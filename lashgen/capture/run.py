@@ -64,7 +64,8 @@ def capture_look(seed, lash_model="hair"):
 def capture_hairs(seed, region, lashes, cameras):
     """(drawn, hairs): the individual's brow and vellus settings, drawn from
     eye.brow.HAIR_RANGES (synth's defaults) with the seed's ``capture.skin`` stream, and the
-    hairs (eye.brow.Hairs) grown with ``capture.hair``, only those ``cameras`` may see.
+    hairs (eye.brow.Hairs) grown with ``capture.hair``, only those ``cameras`` may see (and,
+    of the vellus hairs, resolve: eye.brow.VELLUS_MIN_PIXELS).
     A registered eye gets none."""
     from lashgen.eye.brow import draw_hair, person_hairs
 

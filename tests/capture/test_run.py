@@ -95,7 +95,9 @@ def test_capture_views_show_skin_hair_that_no_label_holds(tmp_path):
     _, every = capture_hairs(0, region, lashes, None)
     brow = every.kinds["brow"]["points"]
     assert in_frustum(brow, **cam[0].view()).any(axis=1).sum() > 50  # the view reaches the brow
-    assert 50 < t["skin_hair"]["brow"] <= len(brow) and t["skin_hair"]["vellus"] > 100
+    # at 96x72 a pixel is ~0.5 mm at the eye: no view resolves a vellus hair, so none is built
+    assert 50 < t["skin_hair"]["brow"] <= len(brow) and t["skin_hair"]["vellus"] == 0
+    assert len(every.kinds["vellus"]["points"]) > 100
     for kind in ("matte", "instances"):
         a, b = (read_png(out[n] / "truth" / f"{kind}_cam08.png") for n in ("hair", "bare"))
         assert a.max() > 0 and (a[b == 0] == 0).all(), kind  # no label where the hair-free truth has none
