@@ -44,23 +44,25 @@ def _cast(mi, scene, sensor, camera, info, pixels, k, seed, pass_index, chunk_in
     w, h = camera.width, camera.height
     k2 = k * k
     n = len(pixels)
-    lash_id = shape_id(mi, info.lash_shape) if info.lash_shape is not None else 0xFFFFFFFF
-    n_lash_segments = info.lash_count * info.segments_per_lash
+    # the per-sample values are read from memory (dr.opaque), not compiled in as constants, so
+    # that every sample's label pass runs the same compiled kernels
+    lash_id = dr.opaque(mi.UInt32, shape_id(mi, info.lash_shape) if info.lash_shape is not None else 0xFFFFFFFF)
+    n_lash_segments = dr.opaque(mi.UInt32, info.lash_count * info.segments_per_lash)
     idx = dr.arange(mi.UInt32, n * k2)
     local = idx // k2
     sub = idx % k2
     pix = dr.gather(mi.UInt32, mi.UInt32(pixels.astype(np.uint32)), local)
     # a distinct PCG32 stream per (seed, pass, chunk): the named stream's 32-bit seed in the high word
     init = render_seed(seed, "render.label_chunk", pass_index, chunk_index) << 32
-    rng = mi.PCG32(size=n * k2, initstate=mi.UInt64(idx) + mi.UInt64(init))
+    rng = mi.PCG32(size=n * k2, initstate=mi.UInt64(idx) + dr.opaque(mi.UInt64, init))
     x = (mi.Float(pix % w) + (mi.Float(sub % k) + rng.next_float32()) / k) / w
     y = (mi.Float(pix // w) + (mi.Float(sub // k) + rng.next_float32()) / k) / h
     ray, _ = sensor.sample_ray(0.0, 0.5, mi.Point2f(x, y), mi.Point2f(rng.next_float32(), rng.next_float32()))
     pi = scene.ray_intersect_preliminary(ray)
     valid = dr.isfinite(pi.t)
     is_lash = valid & (dr.reinterpret_array(mi.UInt32, pi.shape) == lash_id) & (pi.prim_index < n_lash_segments)
-    origin = mi.Point3f(*[float(v) for v in camera.origin])
-    forward = mi.Vector3f(*[float(v) for v in camera.forward])
+    origin = mi.Point3f(*[dr.opaque(mi.Float, float(v)) for v in camera.origin])
+    forward = mi.Vector3f(*[dr.opaque(mi.Float, float(v)) for v in camera.forward])
     d = dr.dot(ray.o - origin, forward) + dr.select(valid, pi.t, 0.0) * dr.dot(ray.d, forward)
     hits = dr.zeros(mi.Float, n)
     nearest = dr.full(mi.Float, np.inf, n)
@@ -125,6 +127,29 @@ def label_pass(mi, scene, info, camera, *, sensor_index=0, subsamples=16, seed=0
     return Labels(alpha=alpha.reshape(h, w), instances=inst, classes=classes, depth=depth.reshape(h, w))
 
 
+def _aligned(values, dtype=np.float32):
+    """A 64-byte aligned 1-D copy of ``values``: drjit compiles the alignment of a buffer it
+    reads into the kernel, and numpy's buffers are aligned only by chance."""
+    values = np.asarray(values, dtype=dtype).ravel()
+    buf = np.empty(values.size + 64 // values.itemsize, dtype)
+    start = (-buf.ctypes.data % 64) // values.itemsize
+    out = buf[start:start + values.size]
+    out[:] = values
+    return out
+
+
+def _floats(mi, values):
+    """A mi.Float of ``values``, read from an aligned copy (``_aligned``)."""
+    return mi.Float(_aligned(values))
+
+
+def _vector3(mi, cls, rows):
+    """A Mitsuba 3-vector of (n, 3) rows, one aligned buffer per component: one built from a
+    (3, n) array would read its rows at offsets n and 2n compiled into the kernel, so every
+    point count would compile a kernel of its own."""
+    return cls(*(_floats(mi, rows[:, k]) for k in range(3)))
+
+
 def point_visibility(mi, scene, info, camera, points, *, tolerance=0.05):
     """Whether each world point (..., 3) is seen from the lens centre: inside the image and
     not hidden by the eye region (first non-lash hit farther than the point - tolerance)."""
@@ -146,12 +171,12 @@ def point_visibility(mi, scene, info, camera, points, *, tolerance=0.05):
         if not active.any():
             break
         idx = np.nonzero(active)[0]
-        ray = mi.Ray3f(mi.Point3f(start[idx].T.astype(np.float32)), mi.Vector3f(d[idx].T.astype(np.float32)))
-        ray.maxt = mi.Float(np.maximum(remaining[idx] - tolerance, 1e-4).astype(np.float32))
+        ray = mi.Ray3f(_vector3(mi, mi.Point3f, start[idx]), _vector3(mi, mi.Vector3f, d[idx]))
+        ray.maxt = _floats(mi, np.maximum(remaining[idx] - tolerance, 1e-4))
         si = scene.ray_intersect(ray)
-        valid = np.asarray(si.is_valid())
-        ids = np.asarray(dr.reinterpret_array(mi.UInt32, si.shape))
-        t = np.asarray(si.t)
+        valid, ids, t = si.is_valid(), dr.reinterpret_array(mi.UInt32, si.shape), si.t
+        dr.eval(valid, ids, t)  # one kernel for the three
+        valid, ids, t = np.asarray(valid), np.asarray(ids), np.asarray(t)
         hit_lash = valid & (ids == lash_id)
         blocked[idx[valid & ~hit_lash]] = True
         cont = idx[hit_lash]

@@ -122,3 +122,25 @@ def test_depth_matches_the_geometry(sharp, lashes):
     assert ok.sum() > 50
     d = lab.depth[y[ok], x[ok]]
     assert np.median(np.abs(d - depth[ok])) < 0.1  # mm
+
+
+def test_point_visibility_of_any_point_count_reuses_one_kernel(mi, eye, lashes, studio, tmp_path):
+    """Keypoint visibility of another number of points (another sample's lash count) runs
+    the kernels already compiled: the points reach drjit as aligned per-axis buffers, so
+    neither their count nor their memory's alignment is compiled in (render.labels._vector3)."""
+    import drjit as dr
+
+    cam = studio.cameras_at(64, 48)[0]
+    scene, info = build_scene(mi, eye, lashes, [cam], studio.lights, Look(), spp=1, target=studio.target,
+                              workdir=str(tmp_path))
+    pts, _ = lashes.curves(LASH_SAMPLES)
+    first, _, _ = point_visibility(mi, scene, info, cam, pts)
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    try:
+        dr.kernel_history()  # clear it
+        again, _, _ = point_visibility(mi, scene, info, cam, pts[: len(pts) // 2 + 3])
+        jit = [k for k in dr.kernel_history() if k["type"] == dr.KernelType.JIT]
+    finally:
+        dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert jit and all(k["cache_hit"] for k in jit)
+    assert np.array_equal(again, first[: len(pts) // 2 + 3])
