@@ -295,12 +295,11 @@ def skin_hairs(eye, rng, settings=None, *, brow_melanin=DEFAULT_BROW_MELANIN, ca
         cameras = list(cameras)
 
         def visible(roots, length, radius, min_pixels):  # roots in the left eye's frame
-            if min_pixels <= 0:
-                return visible_hairs(roots * flip, length, cameras)
+            roots = roots * flip
             keep = np.zeros(len(roots), bool)
-            for cam in cameras:  # in view of, and resolved by, the same camera
-                keep |= visible_hairs(roots * flip, length, [cam]) & resolved_hairs(roots * flip, radius, [cam],
-                                                                                    min_pixels)
+            for cam in cameras:  # in view of, and (at min_pixels > 0) resolved by, the same camera
+                seen = visible_hairs(roots, length, [cam])
+                keep |= seen & resolved_hairs(roots, radius, [cam], min_pixels) if min_pixels > 0 else seen
             return keep
 
     for kind, make in (("brow", brow_hairs), ("vellus", vellus_hairs)):

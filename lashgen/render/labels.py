@@ -127,20 +127,15 @@ def label_pass(mi, scene, info, camera, *, sensor_index=0, subsamples=16, seed=0
     return Labels(alpha=alpha.reshape(h, w), instances=inst, classes=classes, depth=depth.reshape(h, w))
 
 
-def _aligned(values, dtype=np.float32):
-    """A 64-byte aligned 1-D copy of ``values``: drjit compiles the alignment of a buffer it
-    reads into the kernel, and numpy's buffers are aligned only by chance."""
-    values = np.asarray(values, dtype=dtype).ravel()
-    buf = np.empty(values.size + 64 // values.itemsize, dtype)
-    start = (-buf.ctypes.data % 64) // values.itemsize
+def _floats(mi, values):
+    """A mi.Float of ``values`` read from a 64-byte aligned copy: drjit compiles the alignment
+    of a buffer it reads into the kernel, and numpy's buffers are aligned only by chance."""
+    values = np.asarray(values, dtype=np.float32).ravel()
+    buf = np.empty(values.size + 16, np.float32)
+    start = (-buf.ctypes.data % 64) // 4
     out = buf[start:start + values.size]
     out[:] = values
-    return out
-
-
-def _floats(mi, values):
-    """A mi.Float of ``values``, read from an aligned copy (``_aligned``)."""
-    return mi.Float(_aligned(values))
+    return mi.Float(out)
 
 
 def _vector3(mi, cls, rows):

@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from lashgen.eye import APERTURES, Morphology, build_eye_region
+from lashgen.eye.brow import VELLUS_MIN_PIXELS
 from lashgen.eye.morphology import fissure_height_for
 from lashgen.fileio import atomic_write_bytes
 from lashgen.model import default_prior, load_prior, sample_lashes
@@ -290,19 +291,18 @@ def read_meta(path):
         return json.load(f)
 
 
-def _skin_hairs(spec, eye, lashes, *, cull=True, vellus_min_pixels=None):
+def _skin_hairs(spec, eye, lashes, *, cull=True, vellus_min_pixels=VELLUS_MIN_PIXELS):
     """The sample's brows and vellus hair (eye.brow.person_hairs), None when its spec has
     none; with ``cull``, only those its camera may see (eye.brow.visible_hairs) and, of the
-    vellus hairs, resolves (eye.brow.resolved_hairs at ``vellus_min_pixels``, default
-    eye.brow.VELLUS_MIN_PIXELS)."""
+    vellus hairs, resolves (eye.brow.resolved_hairs at ``vellus_min_pixels``)."""
     if not spec.hair:
         return None
-    from lashgen.eye.brow import VELLUS_MIN_PIXELS, person_hairs
+    from lashgen.eye.brow import person_hairs
 
     return person_hairs(eye, spec.hair, stream(spec.seed, "synth.hair", spec.index),
                         lash_melanin=lashes.melanin if len(lashes) else None,
                         cameras=[Camera.from_dict(spec.camera)] if cull else None,
-                        vellus_min_pixels=VELLUS_MIN_PIXELS if vellus_min_pixels is None else vellus_min_pixels)
+                        vellus_min_pixels=vellus_min_pixels)
 
 
 @dataclass

@@ -10,8 +10,9 @@ from lashgen.image import luminance
 from lashgen.model.prior import melanin_sigma_a
 from lashgen.render.curves import bspline_eval
 from lashgen.render.labels import label_pass
-from lashgen.render.scene import (CURVE_SEGMENT_BUCKET, LASH_SAMPLES, LashCurves, Look, build_scene, lash_curves, lash_segment_colours,
-                                  light_dicts, sensor_dict, sentinel_curve, vertex_normals, write_lash_curves)
+from lashgen.render.scene import (CURVE_SEGMENT_BUCKET, LASH_SAMPLES, LashCurves, Look, build_scene, lash_curves,
+                                  lash_segment_colours, light_dicts, sensor_dict, sentinel_curve, vertex_normals,
+                                  write_lash_curves)
 
 
 def read_curves(path):
@@ -89,10 +90,11 @@ def test_built_scene_holds_the_eye_the_lash_curve_and_one_sensor_per_camera(mi, 
     assert len(meshes) >= len(eye.meshes)  # the eye's meshes (and the rectangle lights)
     assert info.lash_shape is not None and info.lash_shape.id() == "lashes"
     ctrl = np.asarray(mi.traverse(scene)["lashes.control_points"])
-    # every lash, then the sentinel, which pads the shape to a power-of-two segment count (>= CURVE_SEGMENT_BUCKET)
+    # every lash, then the sentinel, which pads the shape to a power of two >= CURVE_SEGMENT_BUCKET segments
     assert len(ctrl) == (len(lashes) * (LASH_SAMPLES + 2) + len(info.sentinel)) * 4
     segments = len(lashes) * (LASH_SAMPLES - 1) + len(info.sentinel) - 3
-    assert segments >= CURVE_SEGMENT_BUCKET and segments & (segments - 1) == 0 and len(info.sentinel) >= LASH_SAMPLES + 2
+    assert segments >= CURVE_SEGMENT_BUCKET and segments & (segments - 1) == 0
+    assert len(info.sentinel) >= LASH_SAMPLES + 2
     assert len(info.curve_parameter(np.asarray(ctrl).reshape(-1, 4)[:len(lashes) * (LASH_SAMPLES + 2)]
                                     .reshape(len(lashes), LASH_SAMPLES + 2, 4))) == len(ctrl)
     assert np.array_equal(info.eyelid, lashes.eyelid)
@@ -282,8 +284,9 @@ def test_dark_lights_pad_the_scene_and_leave_the_image_unchanged(mi, eye, studio
     lights = ring_lit(cam, studio.target)
     dark = dark_lights(lights, eye.eyeball_center)
     assert [x["type"] for x in dark] == ["rectangle"] * EMITTER_LAYOUT["rectangle"]
-    assert all(d["sampling_weight"] == 0.0 for d in (light_dicts(mi, dark, studio.target, sampling=mode)[k]["emitter"]
-                                                     for mode in ("uniform", "power") for k in ("light_dark_rectangle0",)))
+    for mode in ("uniform", "power"):  # never sampled, whichever way the lights are picked
+        entries = light_dicts(mi, dark, studio.target, sampling=mode).values()
+        assert all(entry["emitter"]["sampling_weight"] == 0.0 for entry in entries)
     assert dark_lights(studio.lights, eye.eyeball_center) == [
         {"name": "dark_ring0", "type": "ring", "dark": True, "radiance": 0.0, "position": eye.eyeball_center.tolist(),
          "target": (eye.eyeball_center + [0, 0, 1]).tolist(), "radius": scene_module.DARK_EMITTER_MM,

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from lashgen.errors import LashgenError
-from lashgen.render.scene import (CURVE_SEGMENT_BUCKET, LASH_SHAPE_ID, LashCurves, Look, SceneInfo, build_scene, sentinel_curve)
+from lashgen.render.scene import (CURVE_SEGMENT_BUCKET, LASH_SHAPE_ID, LashCurves, Look, SceneInfo, build_scene,
+                                  sentinel_curve)
 
 
 def test_sentinel_rows_and_control_points_follow_the_lashes():
@@ -45,7 +46,8 @@ def test_curves_over_a_stand_in_eye(mi, tmp_path, monkeypatch):
     params = mi.traverse(scene)
     assert info.lash_curve_key in params and info.lash_texture_key == "lashes.bsdf.reflectance.data"
     # the lash and the sentinel, which pads the shape to CURVE_SEGMENT_BUCKET segments
-    assert len(params[info.lash_curve_key]) == (18 + len(info.sentinel)) * 4 and 15 + len(info.sentinel) - 3 == CURVE_SEGMENT_BUCKET
+    assert len(params[info.lash_curve_key]) == (18 + len(info.sentinel)) * 4
+    assert 15 + len(info.sentinel) - 3 == CURVE_SEGMENT_BUCKET
     assert params[info.lash_texture_key].shape[0] == CURVE_SEGMENT_BUCKET  # one row per segment
     img = np.asarray(mi.render(scene, spp=4))
     from lashgen.render.scene import STAND_IN_EYE_ALBEDO
