@@ -112,6 +112,36 @@ class Hairs:
         return sum(len(k["points"]) for k in self.kinds.values())
 
 
+def _barycentric_transforms(tri):
+    """(m, 3, 2) affine maps of a 2D Delaunay triangulation's triangles to barycentric
+    coordinates, laid out as ``Delaunay.transform`` (inverse edge matrix, then the last
+    corner; nan for a degenerate triangle), in closed form for all triangles at once."""
+    p = tri.points[tri.simplices]  # (m, 3, 2)
+    e0, e1 = p[:, 0] - p[:, 2], p[:, 1] - p[:, 2]  # columns of T: T b = x - p2
+    det = e0[:, 0] * e1[:, 1] - e1[:, 0] * e0[:, 1]
+    scale = np.maximum(np.abs(e0).max(axis=1), np.abs(e1).max(axis=1)) ** 2
+    det = np.where(np.abs(det) > 1e-12 * scale, det, np.nan)
+    out = np.empty((len(p), 3, 2))
+    out[:, 0, 0], out[:, 0, 1] = e1[:, 1] / det, -e1[:, 0] / det
+    out[:, 1, 0], out[:, 1, 1] = -e0[:, 1] / det, e0[:, 0] / det
+    out[:, 2] = p[:, 2]
+    return out
+
+
+def _give_barycentric_transforms(tri):
+    """Hand scipy's Delaunay its barycentric transforms, computed vectorised: scipy builds them
+    lazily one triangle at a time (0.3-0.5 s for a skin mesh, most of a sample's geometry
+    time) on the first find_simplex. Kept only if point location then still finds each
+    triangle from its centroid; otherwise scipy computes its own as before."""
+    if getattr(tri, "_transform", False) is not None:  # not this scipy's lazy slot: leave it
+        return
+    tri._transform = _barycentric_transforms(tri)
+    probe = np.linspace(0, len(tri.simplices) - 1, 16).astype(int)
+    centroids = tri.points[tri.simplices[probe]].mean(axis=1)
+    if not np.array_equal(tri.find_simplex(centroids), probe):
+        tri._transform = None
+
+
 class SkinSurface:
     """Height z(x, y) and normal of the skin mesh away from the lid margins, in the left
     eye's frame (a linear interpolant over the skin vertices, margin strips left out, where
@@ -132,6 +162,7 @@ class SkinSurface:
         _, first = np.unique(np.round(v[keep, :2], 6), axis=0, return_index=True)
         pts = v[keep][np.sort(first)]
         self._tri = Delaunay(pts[:, :2])
+        _give_barycentric_transforms(self._tri)
         self._height = pts[:, 2]
 
     def z(self, x, y):

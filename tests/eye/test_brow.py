@@ -9,7 +9,8 @@ import pytest
 from lashgen.eye import Morphology, build_eye_region
 from lashgen.camera import Camera, in_frustum, look_at
 from lashgen.eye.brow import (HAIR_RANGES, HAIR_REACH, MARGIN_CLEARANCE, VELLUS_MIN_PIXELS, BrowSettings,
-                              SkinSurface, draw_hair, resolved_hairs, skin_hairs, visible_hairs)
+                              SkinSurface, _barycentric_transforms, draw_hair, resolved_hairs, skin_hairs,
+                              visible_hairs)
 from lashgen.eye.skinmap import skin_features, to_uv
 
 
@@ -39,6 +40,25 @@ def test_skin_surface_matches_the_mesh_vertices(left):
     z = surface.z(sample[:, 0], sample[:, 1])
     ok = np.isfinite(z)
     assert ok.mean() > 0.95 and np.abs(z[ok] - sample[ok, 2]).max() < 1e-6  # exact at its own vertices
+
+
+def test_skin_surface_interpolates_as_scipy_does_with_its_own_transforms(left):
+    from scipy.interpolate import LinearNDInterpolator
+    from scipy.spatial import Delaunay
+
+    surface = SkinSurface(left)
+    assert surface._tri._transform is not None  # handed over, not left for scipy to build
+    own = Delaunay(surface._tri.points)  # scipy builds this one's transforms itself
+    mine = _barycentric_transforms(own)
+    assert np.array_equal(np.isnan(mine), np.isnan(own.transform))
+    ok = np.isfinite(mine)
+    np.testing.assert_allclose(mine[ok], own.transform[ok], rtol=1e-9, atol=1e-9)
+    q = np.random.default_rng(0).uniform(own.min_bound - 2, own.max_bound + 2, (4000, 2))
+    expect = LinearNDInterpolator(own, surface._height)(q)
+    z = surface.z(q[:, 0], q[:, 1])
+    assert np.isnan(expect).any() and np.isfinite(expect).any()  # both inside and outside tried
+    assert np.array_equal(np.isnan(z), np.isnan(expect))
+    np.testing.assert_allclose(z, expect, atol=1e-9)
 
 
 def test_hairs_root_on_the_skin_and_stay_above_it(left, hairs):
