@@ -232,7 +232,7 @@ def build_parser():
     sp.add_argument("--seed", type=seed_option, default=0, help="run seed: sample i depends only on (seed, i)")
     sp.add_argument("--width", type=count_option, help="image width (default 640)")
     sp.add_argument("--height", type=count_option, help="image height (default 480)")
-    sp.add_argument("--spp", type=count_option, help="samples per pixel (default 42, multijitter "
+    sp.add_argument("--spp", type=count_option, help="samples per pixel (default 30, multijitter "
                     "sampler: docs/performance.md)")
     sp.add_argument("--workers", type=count_option, help="render workers (local default: one per core, as memory "
                     "allows at 1.5 GiB each, each with cores / workers threads; ray default: as many as the "

@@ -1,9 +1,10 @@
 """Figure for the README: synthetic samples with their alpha matte and instance map.
 
-    python tools/figure_sample.py [--out docs/figures/synth_sample.png] [--indices 2 5] [--spp 64]
+    python tools/figure_sample.py [--out docs/figures/synth_sample.png] [--indices 2 5] [--spp N]
 
-Renders samples of a synth run (seed 0) at 640x480 and lays out, per row: the image, the
-alpha matte, the instance ids (random colours) over a dimmed image.
+Renders samples of a synth run (seed 0) at 640x480 and synth's default spp (unless --spp)
+and lays out, per row: the image, the alpha matte, the instance ids (random colours) over a
+dimmed image.
 """
 
 import argparse
@@ -20,10 +21,11 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", default="docs/figures/synth_sample.png")
     ap.add_argument("--indices", type=int, nargs="+", default=[2, 5])
-    ap.add_argument("--spp", type=int, default=64)
+    ap.add_argument("--spp", type=int, help="default: synth's")
     args = ap.parse_args()
     cfg = defaults()
-    cfg["image"]["spp"] = args.spp
+    if args.spp:
+        cfg["image"]["spp"] = args.spp
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for i in args.indices:

@@ -25,6 +25,8 @@ if [[ $STAGE == data || $STAGE == all ]]; then
   TRUTH="--config $HERE/segmenter/heldout_truth.json"
   $PY -m lashgen synth --n 12 --out $D/heldout_studio320 --width 320 --height 240 --spp 8 --seed 5000 --workers 1 --quiet $TRUTH
   $PY -m lashgen synth --n 12 --out $D/heldout_studio640 --width 640 --height 480 --spp 8 --seed 5000 --workers 1 --quiet $TRUTH
+  # and 24 people (the first 12 are studio640's) at synth's default render settings, 30 spp
+  $PY -m lashgen synth --n 24 --out $D/heldout_studio640_default --seed 5000 --workers 1 --quiet $TRUTH
   $SYNTH --n 12 --out $D/heldout_light --seed 6000 --config $HERE/segmenter/heldout_lighting.json
   $PY $HERE/segmenter/render_capture12_views.py --out $D/heldout_capture12_1024 --views cam00 cam06 \
       --width 1024 --height 768 --spp 8 --label-samples 64 --seed 7
@@ -45,19 +47,27 @@ if [[ $STAGE == train || $STAGE == all ]]; then
 fi
 
 if [[ $STAGE == curve ]]; then
-  # training-set size curve: the same ~4000 optimiser steps on 50, 100 and 200 samples (3/5 studio,
-  # 2/5 close-ups; 256x192 only)
-  $PY -m lashgen train-segmenter --data $D/wide:30 --data $D/zoom:20 --out $D/models/curve50.onnx \
-      --epochs 667 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --quiet &
-  $PY -m lashgen train-segmenter --data $D/wide:60 --data $D/zoom:40 --out $D/models/curve100.onnx \
-      --epochs 334 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --quiet &
-  $PY -m lashgen train-segmenter --data $D/wide:120 --data $D/zoom:80 --out $D/models/curve200.onnx \
-      --epochs 174 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --quiet &
-  wait
+  # training-set size curve: the default network for the same ~4000 optimiser steps (batch 8)
+  # on 50 to 1000 samples at 256x192 and 8 spp, 3/5 studio and 2/5 close-ups. Its folders'
+  # first 120 and 80 samples are the training set's (samples depend only on (seed, index)).
+  $PY -m lashgen synth --width 256 --height 192 --spp 8 --quiet --n 600 --out $D/curve_wide --seed 1000
+  $PY -m lashgen synth --width 256 --height 192 --spp 8 --quiet --n 400 --out $D/curve_zoom --seed 1001 \
+      --config $HERE/segmenter/zoom.json
+  curve() {  # samples, epochs: studio = 3/5 of the samples, close-ups = 2/5
+    $PY -m lashgen train-segmenter --data $D/curve_wide:$(($1 * 3 / 5)) --data $D/curve_zoom:$(($1 * 2 / 5)) \
+        --out $D/models/curve$1.onnx --epochs $2 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --quiet
+  }
+  curve 50 667 & curve 100 334 & wait
+  curve 200 174 & curve 400 87 & wait
+  curve 1000 35
+  CURVE_HELD="$D/heldout_studio320 $D/heldout_studio640 $D/heldout_studio640_default $D/heldout_light $D/heldout_capture12_1024 $D/heldout_capture12_2048"
+  for n in 50 100 200 400 1000; do
+    $PY -m lashgen eval-segmenter $D/models/curve$n.onnx $CURVE_HELD --json $D/eval_curve$n.json
+  done
 fi
 
 if [[ $STAGE == eval || $STAGE == all ]]; then
-  HELD="$D/heldout_studio320 $D/heldout_studio640 $D/heldout_light $D/heldout_capture12_1024 $D/heldout_capture12_2048"
+  HELD="$D/heldout_studio320 $D/heldout_studio640 $D/heldout_studio640_default $D/heldout_light $D/heldout_capture12_1024 $D/heldout_capture12_2048"
   $PY -m lashgen eval-segmenter $D/models/lashseg.onnx $HELD --json $D/eval_lashseg.json
   $PY $HERE/segmenter/gabor_baseline.py --calibrate $D/wide $D/zoom --calibrate-limit 12 --data $HELD \
       --json $D/eval_gabor.json

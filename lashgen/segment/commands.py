@@ -7,6 +7,8 @@ from pathlib import Path
 
 from lashgen.errors import LashgenError
 
+FLIP_CHOICES = {"auto": "auto", "on": True, "off": False}  # --flip -> segment_image(flip=)
+
 
 def cmd_export_dataset(args):
     from lashgen.data.export import export_dataset
@@ -71,7 +73,8 @@ def cmd_segment(args):
     out.mkdir(parents=True, exist_ok=True)
     items = _inputs(args.images)
     for name, path in items:
-        alpha = segment_image(read_rgb8(path), model_path=args.model, max_side=args.max_side, flip=args.flip)
+        alpha = segment_image(read_rgb8(path), model_path=args.model, max_side=args.max_side,
+                              flip=FLIP_CHOICES[args.flip])
         write_png(out / f"{name}.png", np.round(alpha * 65535).astype(np.uint16))
     print(f"wrote {len(items)} alpha PNGs (16-bit) to {out}", file=sys.stderr)
     return 0
@@ -81,7 +84,7 @@ def cmd_eval_segmenter(args):
     from lashgen.fileio import write_json
     from lashgen.segment.evaluate import evaluate, format_table, model_predictor
 
-    results = evaluate(model_predictor(args.model, max_side=args.max_side, flip=args.flip), args.data,
+    results = evaluate(model_predictor(args.model, max_side=args.max_side, flip=FLIP_CHOICES[args.flip]), args.data,
                        limit=args.limit)
     print(format_table(results))
     if args.json:
@@ -125,8 +128,9 @@ def register(sub, eye_help):
     sp.add_argument("--model", default=None, help="ONNX model (default: the one shipped with lashgen)")
     sp.add_argument("--max-side", type=int, default=1024,
                     help="process images scaled to this longer side (default 1024, the shipped model's scale)")
-    sp.add_argument("--flip", action="store_true",
-                    help="also segment the mirrored image and average (about twice the time, a little higher IoU)")
+    sp.add_argument("--flip", nargs="?", const="on", default="auto", choices=FLIP_CHOICES,
+                    help="also segment the mirrored image and average: on, off, or auto (default: on for images "
+                         "below 1024 px on the longer side at the working scale, off for rig views)")
     sp.set_defaults(func=cmd_segment)
 
     sp = sub.add_parser("eval-segmenter", help="SAD, MSE, gradient, connectivity, IoU and F1 of a model on "
@@ -135,7 +139,8 @@ def register(sub, eye_help):
     sp.add_argument("data", nargs="+", help="synth folders with truth mattes")
     sp.add_argument("--limit", type=int, default=0, help="first N samples of each folder (0 = all)")
     sp.add_argument("--max-side", type=int, default=1024)
-    sp.add_argument("--flip", action="store_true",
-                    help="also segment the mirrored image and average (about twice the time, a little higher IoU)")
+    sp.add_argument("--flip", nargs="?", const="on", default="auto", choices=FLIP_CHOICES,
+                    help="also segment the mirrored image and average: on, off, or auto (default: on for images "
+                         "below 1024 px on the longer side at the working scale, off for rig views)")
     sp.add_argument("--json", default=None, help="also write every score to this JSON file")
     sp.set_defaults(func=cmd_eval_segmenter)

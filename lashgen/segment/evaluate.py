@@ -46,7 +46,7 @@ def evaluate(predict, data_dirs, *, limit=0):
     return out
 
 
-def model_predictor(model_path, *, max_side=None, flip=False):
+def model_predictor(model_path, *, max_side=None, flip="auto"):
     from lashgen.segment.infer import MAX_SIDE, load_model, segment_image
 
     load_model(model_path)  # fail early on a bad file

@@ -20,6 +20,10 @@ STRIDE = 16
 MAX_SIDE = 1024
 TILE = 1024
 OVERLAP = 32
+# flip="auto" mirrors working images whose longer side is below this: on the held-out sets the
+# mirrored second opinion raised IoU on studio renders of 256-640 px (+0.005 to +0.016) and
+# lowered it a little on the rig's views at 1024 px (-0.006 to -0.007; docs/segmenter.md)
+AUTO_FLIP_BELOW = 1024
 
 
 def shipped_model_path():
@@ -106,7 +110,7 @@ def predict_tiled(net, image, *, tile=TILE, overlap=OVERLAP, where="model"):
     return out[:h, :w]
 
 
-def segment_image(image_srgb_uint8, *, model_path=None, max_side=MAX_SIDE, tile=TILE, flip=False):
+def segment_image(image_srgb_uint8, *, model_path=None, max_side=MAX_SIDE, tile=TILE, flip="auto"):
     """Lash alpha of one photo.
 
     Parameters
@@ -115,14 +119,18 @@ def segment_image(image_srgb_uint8, *, model_path=None, max_side=MAX_SIDE, tile=
     model_path : ONNX file or None for the shipped model
     max_side : int, the image is processed scaled so that its longer side is at most this
     tile : int, tile side in pixels at the processing scale (multiple of 16)
-    flip : bool, also run the mirrored image and average the two alphas (twice the time;
-        docs/segmenter.md measures the gain)
+    flip : True: also run the mirrored image and average the two alphas (twice the time;
+        docs/segmenter.md measures the gain); False: one pass; "auto" (default): True where
+        the working image's longer side is below AUTO_FLIP_BELOW (studio-sized images, where
+        it helps and costs little), else False (rig views)
 
     Returns
     -------
     (h, w) float32 alpha in [0, 1]
     """
     img = np.asarray(image_srgb_uint8)
+    if not (isinstance(flip, (bool, np.bool_)) or flip == "auto"):
+        raise LashgenError(f"flip: expected True, False or 'auto', got {flip!r}")
     if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
         raise LashgenError(f"image: expected (h, w, 3) uint8 RGB, got {img.dtype} {img.shape}")
     net = load_model(model_path)
@@ -134,6 +142,8 @@ def segment_image(image_srgb_uint8, *, model_path=None, max_side=MAX_SIDE, tile=
         sw, sh = max(int(round(w * scale)), 1), max(int(round(h * scale)), 1)
         x = cv2.resize(x, (sw, sh), interpolation=cv2.INTER_AREA)
     a = predict_tiled(net, x, tile=tile, where=where)
+    if flip == "auto":
+        flip = max(x.shape[:2]) < AUTO_FLIP_BELOW
     if flip:  # the network saw mirrored crops in training: a second, mirrored opinion
         a = 0.5 * (a + predict_tiled(net, np.ascontiguousarray(x[:, ::-1]), tile=tile, where=where)[:, ::-1])
     if scale < 1.0:

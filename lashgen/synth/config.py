@@ -56,14 +56,17 @@ SAMPLERS = ("independent", "stratified", "multijitter", "orthogonal", "ldsampler
 LIGHT_KINDS = ("rig", "environment", "window", "ring")
 LIGHT_SAMPLING = ("uniform", "power")  # lashgen.render.scene.LIGHT_SAMPLING
 DENOISE_MODES = ("off", "color", "guided")  # lashgen.render.denoise.DENOISE_MODES
-# The render defaults, multijitter at 42 spp with power light sampling, were chosen by
-# equal-quality measurement (docs/performance.md, "Equal-quality throughput": 320x240, 8
-# samples, RMSE against a 1024-spp reference): lower RMSE than the former independent 64 spp
-# with uniform light sampling on all 8 samples, over the image (0.66x at the median, worst
-# 0.80x) and over the lash pixels (0.79x, worst 0.95x), fine detail kept (1.00x), for 1.38x
-# fewer CPU-seconds of path tracing. The denoiser (image.denoise) lowers the RMSE further at
-# 16 spp but keeps only half of the lashes' fine detail, so it stays off by default.
-SPP_DEFAULT = 42
+# The render defaults, multijitter at 30 spp with power light sampling, paths of at most 6
+# bounces and no Russian roulette, were chosen by equal-quality measurement
+# (docs/performance.md, "Equal-quality throughput": 320x240, 16 samples, RMSE against a
+# 1024-spp reference): against the former independent 64 spp with uniform light sampling,
+# depth 8 and roulette from depth 5, pooled RMSE 0.86x over the image and 0.997x over the
+# lash pixels, for 2x its images per minute end to end. Roulette adds more noise on the lash
+# pixels (paths through several hairs) than it saves; depth 6 loses nothing measurable. The
+# denoiser (image.denoise) lowers the RMSE further at 16 spp but keeps only half of the
+# lashes' fine detail, so it stays off by default.
+SPP_DEFAULT = 30
+MAX_DEPTH_DEFAULT = 6
 # key -> (default, (min allowed, max allowed), unit / meaning). A list default is a range.
 SPEC = {
     "image": {
@@ -71,8 +74,8 @@ SPEC = {
         "height": (480, (16, 8192), "pixels"),
         "spp": (SPP_DEFAULT, (1, 65536), "samples per pixel of the RGB render"),
         "label_samples": (16, (1, 1024), "rays per pixel of the label pass (matte resolution)"),
-        "max_depth": (8, (2, 64), "path length"),
-        "rr_depth": (5, (1, 64), "path depth at which Russian roulette starts"),
+        "max_depth": (MAX_DEPTH_DEFAULT, (2, 64), "path length"),
+        "rr_depth": (MAX_DEPTH_DEFAULT, (1, 64), "path depth at which Russian roulette starts (>= max_depth: none)"),
         "sampler": ("multijitter", None, "RGB sampler: " + ", ".join(SAMPLERS)),
         "light_sampling": ("power", None, "how emitter samples pick a light: " + ", ".join(LIGHT_SAMPLING)),
         "denoise": ("off", None, "Open Image Denoise of the linear render (the [denoise] extra): "

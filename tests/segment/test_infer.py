@@ -58,13 +58,29 @@ def test_segment_image_shape_and_range(onnx_model):
 def test_flip_averages_the_image_and_its_mirror(onnx_model):
     path, _ = onnx_model
     img = (np.random.default_rng(4).random((64, 96, 3)) * 255).astype(np.uint8)
-    plain = infer.segment_image(img, model_path=path)
-    mirrored = infer.segment_image(np.ascontiguousarray(img[:, ::-1]), model_path=path)[:, ::-1]
+    plain = infer.segment_image(img, model_path=path, flip=False)
+    mirrored = infer.segment_image(np.ascontiguousarray(img[:, ::-1]), model_path=path, flip=False)[:, ::-1]
     both = infer.segment_image(img, model_path=path, flip=True)
     np.testing.assert_allclose(both, 0.5 * (plain + mirrored), atol=1e-5)
     # and the flipped average of a mirrored image is the mirror of this one's
     np.testing.assert_allclose(infer.segment_image(np.ascontiguousarray(img[:, ::-1]), model_path=path, flip=True),
                                both[:, ::-1], atol=1e-5)
+
+
+def test_auto_flip_mirrors_small_working_images_only(onnx_model, monkeypatch):
+    path, _ = onnx_model
+    img = (np.random.default_rng(5).random((48, 80, 3)) * 255).astype(np.uint8)
+    assert not np.allclose(infer.segment_image(img, model_path=path, flip=True),
+                           infer.segment_image(img, model_path=path, flip=False), atol=1e-4)
+    # the default: a working image below AUTO_FLIP_BELOW gets the mirrored second opinion
+    np.testing.assert_allclose(infer.segment_image(img, model_path=path),
+                               infer.segment_image(img, model_path=path, flip=True), atol=1e-6)
+    # a working image at or above it (a rig view) gets one pass
+    monkeypatch.setattr(infer, "AUTO_FLIP_BELOW", 80)
+    np.testing.assert_allclose(infer.segment_image(img, model_path=path),
+                               infer.segment_image(img, model_path=path, flip=False), atol=1e-6)
+    with pytest.raises(LashgenError, match="flip: expected True, False or 'auto'"):
+        infer.segment_image(img, model_path=path, flip="yes")
 
 
 def test_a_model_file_that_is_not_one(tmp_path):
