@@ -50,19 +50,22 @@ if [[ $STAGE == curve ]]; then
   # training-set size curve: the default network for the same ~4000 optimiser steps (batch 8)
   # on 50 to 1000 samples at 256x192 and 8 spp, 3/5 studio and 2/5 close-ups. Its folders'
   # first 120 and 80 samples are the training set's (samples depend only on (seed, index)).
+  # Scored on the held-out sets of the data stage.
   $PY -m lashgen synth --width 256 --height 192 --spp 8 --quiet --n 600 --out $D/curve_wide --seed 1000
   $PY -m lashgen synth --width 256 --height 192 --spp 8 --quiet --n 400 --out $D/curve_zoom --seed 1001 \
       --config $HERE/segmenter/zoom.json
-  curve() {  # samples, epochs: studio = 3/5 of the samples, close-ups = 2/5
-    $PY -m lashgen train-segmenter --data $D/curve_wide:$(($1 * 3 / 5)) --data $D/curve_zoom:$(($1 * 2 / 5)) \
-        --out $D/models/curve$1.onnx --epochs $2 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --quiet
+  curve() {  # name, samples, epochs: studio = 3/5 of the samples, close-ups = 2/5
+    $PY -m lashgen train-segmenter --data $D/curve_wide:$(($2 * 3 / 5)) --data $D/curve_zoom:$(($2 * 2 / 5)) \
+        --out $D/models/$1$2.onnx --epochs $3 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 --quiet
   }
-  curve 50 667 & curve 100 334 & wait
-  curve 200 174 & curve 400 87 & wait
-  curve 1000 35
+  curve curve 50 667 & curve curve 100 334 & wait
+  curve curve 200 174 & curve curve 400 87 & wait
+  curve curve 1000 35
+  # and 4x the steps (~16 000) on 200 and on 1000 samples
+  curve long 200 696 & curve long 1000 139 & wait
   CURVE_HELD="$D/heldout_studio320 $D/heldout_studio640 $D/heldout_studio640_default $D/heldout_light $D/heldout_capture12_1024 $D/heldout_capture12_2048"
-  for n in 50 100 200 400 1000; do
-    $PY -m lashgen eval-segmenter $D/models/curve$n.onnx $CURVE_HELD --json $D/eval_curve$n.json
+  for m in curve50 curve100 curve200 curve400 curve1000 long200 long1000; do
+    $PY -m lashgen eval-segmenter $D/models/$m.onnx $CURVE_HELD --json $D/eval_$m.json
   done
 fi
 
