@@ -9,6 +9,8 @@ STAGE=${2:-all}
 PY=${PYTHON:-python}
 SYNTH="$PY -m lashgen synth --width 256 --height 192 --spp 8 --workers 1 --quiet"
 HERE=$(cd "$(dirname "$0")" && pwd)
+# the held-out sets (data stage), scored by the curve and eval stages
+HELD="$D/heldout_studio320 $D/heldout_studio640 $D/heldout_studio640_default $D/heldout_light $D/heldout_capture12_1024 $D/heldout_capture12_2048"
 
 if [[ $STAGE == data || $STAGE == all ]]; then
   # training data: 120 studio samples (default camera ranges, fov 11-15.5 deg) and 80 close-ups
@@ -63,14 +65,12 @@ if [[ $STAGE == curve ]]; then
   curve curve 1000 35
   # and 4x the steps (~16 000) on 200 and on 1000 samples
   curve long 200 696 & curve long 1000 139 & wait
-  CURVE_HELD="$D/heldout_studio320 $D/heldout_studio640 $D/heldout_studio640_default $D/heldout_light $D/heldout_capture12_1024 $D/heldout_capture12_2048"
   for m in curve50 curve100 curve200 curve400 curve1000 long200 long1000; do
-    $PY -m lashgen eval-segmenter $D/models/$m.onnx $CURVE_HELD --json $D/eval_$m.json
+    $PY -m lashgen eval-segmenter $D/models/$m.onnx $HELD --json $D/eval_$m.json
   done
 fi
 
 if [[ $STAGE == eval || $STAGE == all ]]; then
-  HELD="$D/heldout_studio320 $D/heldout_studio640 $D/heldout_studio640_default $D/heldout_light $D/heldout_capture12_1024 $D/heldout_capture12_2048"
   $PY -m lashgen eval-segmenter $D/models/lashseg.onnx $HELD --json $D/eval_lashseg.json
   $PY $HERE/segmenter/gabor_baseline.py --calibrate $D/wide $D/zoom --calibrate-limit 12 --data $HELD \
       --json $D/eval_gabor.json

@@ -92,6 +92,12 @@ def cmd_eval_segmenter(args):
     return 0
 
 
+def _add_flip_option(sp):
+    sp.add_argument("--flip", nargs="?", const="on", default="auto", choices=FLIP_CHOICES,
+                    help="also segment the mirrored image and average: on, off, or auto (default: on for images "
+                         "below 1024 px on the longer side at the working scale, off for rig views)")
+
+
 def register(sub, eye_help):
     sp = sub.add_parser("export-dataset", help="write a synth folder as EyelashNet matting or COCO instances")
     sp.add_argument("dir", help="lashgen synth dataset folder")
@@ -128,9 +134,7 @@ def register(sub, eye_help):
     sp.add_argument("--model", default=None, help="ONNX model (default: the one shipped with lashgen)")
     sp.add_argument("--max-side", type=int, default=1024,
                     help="process images scaled to this longer side (default 1024, the shipped model's scale)")
-    sp.add_argument("--flip", nargs="?", const="on", default="auto", choices=FLIP_CHOICES,
-                    help="also segment the mirrored image and average: on, off, or auto (default: on for images "
-                         "below 1024 px on the longer side at the working scale, off for rig views)")
+    _add_flip_option(sp)
     sp.set_defaults(func=cmd_segment)
 
     sp = sub.add_parser("eval-segmenter", help="SAD, MSE, gradient, connectivity, IoU and F1 of a model on "
@@ -139,8 +143,6 @@ def register(sub, eye_help):
     sp.add_argument("data", nargs="+", help="synth folders with truth mattes")
     sp.add_argument("--limit", type=int, default=0, help="first N samples of each folder (0 = all)")
     sp.add_argument("--max-side", type=int, default=1024)
-    sp.add_argument("--flip", nargs="?", const="on", default="auto", choices=FLIP_CHOICES,
-                    help="also segment the mirrored image and average: on, off, or auto (default: on for images "
-                         "below 1024 px on the longer side at the working scale, off for rig views)")
+    _add_flip_option(sp)
     sp.add_argument("--json", default=None, help="also write every score to this JSON file")
     sp.set_defaults(func=cmd_eval_segmenter)
