@@ -50,12 +50,13 @@ def segments_per_curve(points_per_lash):
 
 
 def curve_file_text(ctrl):
-    """Text of a Mitsuba curve file: one 'x y z r' per line, a blank line between curves."""
-    lines = []
-    for curve in ctrl:
-        lines.extend(f"{x:.7g} {y:.7g} {z:.7g} {r:.6g}" for x, y, z, r in curve)
-        lines.append("")
-    return "\n".join(lines) + "\n"
+    """Text of a Mitsuba curve file: one 'x y z r' per line, a blank line between curves.
+    ctrl (n, k, 4). One printf-style format over every value at once: formatting each line
+    in Python took a few per cent of a synth sample's CPU time."""
+    ctrl = np.asarray(ctrl, dtype=np.float64)
+    n, k = ctrl.shape[:2]
+    curve = "%.7g %.7g %.7g %.6g\n" * k + "\n"
+    return (curve * n) % tuple(ctrl.ravel().tolist()) + ("" if n else "\n")
 
 
 def bspline_basis(v):
