@@ -229,7 +229,7 @@ import json, sys, time
 import numpy as np
 from lashgen.render.backend import mitsuba
 from lashgen.synth.config import defaults
-from lashgen.synth.sample import draw_spec
+from lashgen.synth.sample import draw_spec, _skin_hairs
 from lashgen.render.scene import build_scene, sensor_dict, Look
 from lashgen.render.labels import label_pass
 from lashgen.render.denoise import denoise, guided_integrator, split_guided
@@ -245,8 +245,10 @@ cfg = defaults(); cfg["image"].update(width=a["width"], height=a["height"])
 def scene_of(s, lights):
     eye = build_eye_region(Morphology.from_dict(s.morphology))
     lashes = sample_lashes(LashSetParams.from_dict(s.params), eye, s.lash_seed)
+    # the brows and vellus hair synth draws (without: the scenes of the tables before they counted)
+    hairs = _skin_hairs(s, eye, lashes) if a["skin_hair"] else None
     return build_scene(mi, eye, lashes, [Camera.from_dict(s.camera)], s.lights, Look(**s.look), spp=4,
-                       light_scale=s.light_scale, target=s.light_target, light_sampling=lights)
+                       light_scale=s.light_scale, target=s.light_target, light_sampling=lights, skin_hairs=hairs)
 
 def render(scenes, cam, v, seed):  # CPU-seconds of the whole process: the render and the denoiser
     sensor = mi.load_dict(sensor_dict(mi, cam, spp=v["spp"], sampler=v["sampler"], seed=seed))
@@ -283,7 +285,9 @@ for i in range(a["k"]):
     scenes = {"uniform": scenes["uniform"][0]}
     if any(v.get("lights") == "power" for v in a["variants"]):
         scenes["power"] = scene_of(s, "power")[0]
-    cached = f"{a['ref_cache']}/ref_{a['width']}x{a['height']}_{a['ref_spp']}_{a['seed']}_{i}.npy" if a.get("ref_cache") else None
+    hair = "_hair" if a["skin_hair"] else ""
+    cached = (f"{a['ref_cache']}/ref_{a['width']}x{a['height']}_{a['ref_spp']}_{a['seed']}_{i}{hair}.npy"
+              if a.get("ref_cache") else None)
     try:  # a reference of the same sample (the scene is bit-identical between builds) from an earlier run
         ref, ref_cpu = fill_nonfinite(np.load(cached))[0], float("nan")
     except (TypeError, OSError):
@@ -592,6 +596,8 @@ def main():
                     "(the first is the baseline), e.g. independent:64:uniform:off multijitter:25:power:off:6")
     ap.add_argument("--ref-cache", help="quality: folder of reference renders, reused by a later run (.npy)")
     ap.add_argument("--raw", action="store_true", help="quality: also print every measurement")
+    ap.add_argument("--no-skin-hair", dest="skin_hair", action="store_false",
+                    help="quality: scenes without the brows and vellus hair synth draws (the earlier tables)")
     ap.add_argument("--width", type=int)
     ap.add_argument("--height", type=int)
     ap.add_argument("--spp", type=int)

@@ -21,3 +21,12 @@ def test_curve_file_holds_one_point_per_line_and_a_blank_line_between_curves():
     assert len(blocks) == 3
     back = np.array([[[float(v) for v in line.split()] for line in b.splitlines()] for b in blocks])
     assert np.allclose(back, ctrl, rtol=1e-5, atol=1e-6)  # x y z radius, 6 significant digits
+
+
+def test_curve_file_text_matches_a_line_per_point_formatting():
+    # the one-operation formatting writes exactly what formatting each line in Python did
+    ctrl = np.random.default_rng(2).normal(size=(4, 6, 4)) * [10, 10, 10, 0.05]
+    ctrl[0, 0] = [1e-9, 123456789.0, -0.0, 1e-4]
+    expected = "".join("".join(f"{x:.7g} {y:.7g} {z:.7g} {r:.6g}\n" for x, y, z, r in c) + "\n" for c in ctrl)
+    assert curve_file_text(ctrl) == expected
+    assert curve_file_text(ctrl[:0]) == "\n"
