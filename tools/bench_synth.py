@@ -233,7 +233,9 @@ from lashgen.synth.sample import draw_spec, _skin_hairs
 from lashgen.render.scene import build_scene, sensor_dict, Look
 from lashgen.render.labels import label_pass
 from lashgen.render.denoise import denoise, guided_integrator, split_guided
+from lashgen.render.lash_samples import add_lash_samples, lash_pixels
 from lashgen.image import auto_exposure, fill_nonfinite, srgb_encode
+LASH_PX = None
 from lashgen.camera import Camera
 from lashgen.eye import build_eye_region, Morphology
 from lashgen.model import sample_lashes
@@ -257,8 +259,13 @@ def render(scenes, cam, v, seed):  # CPU-seconds of the whole process: the rende
     integ = mi.load_dict(guided_integrator(path) if dn == "guided" else path)
     c, t = time.process_time(), time.perf_counter()
     # a rare NaN sample takes its neighbours' mean, as in synth (lashgen.render.denoise.render_rgb)
-    img = fill_nonfinite(np.asarray(mi.render(scenes[v.get("lights", "uniform")], sensor=sensor, integrator=integ,
-                                              seed=seed), dtype=np.float32))[0]
+    scene = scenes[v.get("lights", "uniform")]
+    img = fill_nonfinite(np.asarray(mi.render(scene, sensor=sensor, integrator=integ, seed=seed), dtype=np.float32))[0]
+    if v.get("lash_spp"):  # more samples in the lash pixels (matte > 0.05 of the 16-ray label pass), as synth;
+        # traced through the scene's own sensor: the same camera, lens and film as this one
+        path_integ = integ if dn != "guided" else mi.load_dict(path)
+        img[..., :3] = add_lash_samples(mi, scene, img[..., :3], v["spp"], LASH_PX, v["lash_spp"], seed,
+                                        integrator=path_integ)
     if dn == "guided":
         img = denoise(*split_guided(img))
     elif dn == "color":
@@ -305,6 +312,7 @@ for i in range(a["k"]):
         print(json.dumps({"sample": i, "label_samples": n, "cpu_s": cpu, "matte_mae": float(np.abs(lab.alpha - top)[m].mean()),
                           "instances_agree": float((lab.instances == labels[max(labels)][0].instances)[m].mean())}), flush=True)
     lash = labels[16][0].alpha > 0.1 if 16 in labels else top > 0.1
+    LASH_PX = lash_pixels(labels[16][0].alpha if 16 in labels else top, 0.05)
     scale = auto_exposure(ref)
     r8 = to8(ref, scale)
     hr = highpass(r8)
@@ -345,13 +353,16 @@ VARIANTS = [("independent", 64, 8, 5, "uniform", "off"),
 
 def quality(args):
     chosen = VARIANTS
-    if args.variants:  # SAMPLER:SPP:LIGHTS:DENOISE[:MAX_DEPTH[:RR_DEPTH]] (depth 8, rr 5); the first is the baseline
-        chosen = []
+    if args.variants:  # SAMPLER:SPP:LIGHTS:DENOISE[:MAX_DEPTH[:RR_DEPTH[:LASH_SPP]]] (depth 8, rr 5, lash 0);
+        chosen = []    # the first is the baseline
         for x in args.variants:
-            f = x.split(":") + [""] * 6
-            chosen.append((f[0], int(f[1]), int(f[4] or 8), int(f[5] or 5), f[2] or "uniform", f[3] or "off"))
-    variants = [{"name": f"{s} {n} spp, depth {d}, rr {r}, lights {li}, denoise {dn}", "sampler": s, "spp": n,
-                 "max_depth": d, "rr_depth": r, "lights": li, "denoise": dn} for s, n, d, r, li, dn in chosen]
+            f = x.split(":") + [""] * 7
+            chosen.append((f[0], int(f[1]), int(f[4] or 8), int(f[5] or 5), f[2] or "uniform", f[3] or "off",
+                           int(f[6] or 0)))
+    chosen = [c + (0,) * (7 - len(c)) for c in chosen]
+    variants = [{"name": f"{s} {n} spp, depth {d}, rr {r}, lights {li}, denoise {dn}" + (f", lash +{ls}" if ls else ""),
+                 "sampler": s, "spp": n, "max_depth": d, "rr_depth": r, "lights": li, "denoise": dn, "lash_spp": ls}
+                for s, n, d, r, li, dn, ls in chosen]
     l0 = load()
     p = subprocess.Popen([sys.executable, "-c", QUALITY_CODE, json.dumps({**vars(args), "variants": variants})],
                          stdout=subprocess.PIPE, text=True)
@@ -543,7 +554,11 @@ def settings(args):
     runs = {former_name: [], today: []}
     with tempfile.TemporaryDirectory() as tmp:
         former = Path(tmp) / "former.json"
-        former.write_text(json.dumps(FORMER_SETTINGS))
+        # with today's code, the rest of the former settings too (a former checkout has them as
+        # its defaults, and does not know lash_spp)
+        former.write_text(json.dumps(FORMER_SETTINGS if args.former_code else
+                                     {"image": {**FORMER_SETTINGS["image"], "max_depth": 8, "rr_depth": 5,
+                                                "lash_spp": 0}}))
         changed = Path(tmp) / "today.json"
         changed.write_text(args.config or "{}")
         for rep in range(args.repeats):

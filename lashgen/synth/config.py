@@ -65,7 +65,11 @@ DENOISE_MODES = ("off", "color", "guided")  # lashgen.render.denoise.DENOISE_MOD
 # pixels (paths through several hairs) than it saves; depth 6 loses nothing measurable. The
 # denoiser (image.denoise) lowers the RMSE further at 16 spp but keeps only half of the
 # lashes' fine detail, so it stays off by default.
-SPP_DEFAULT = 30
+SPP_DEFAULT = 25
+# ... and 16 more samples in the lash pixels (matte > 0.05; lashgen.render.lash_samples): at
+# the defaults' 640x480 a lash is about a pixel wide and its pixels were the noisiest
+# (docs/performance.md, "More samples on the lash pixels": 8 samples, 1024-spp references).
+LASH_SPP_DEFAULT = 16
 MAX_DEPTH_DEFAULT = 6
 # key -> (default, (min allowed, max allowed), unit / meaning). A list default is a range.
 SPEC = {
@@ -74,6 +78,8 @@ SPEC = {
         "height": (480, (16, 8192), "pixels"),
         "spp": (SPP_DEFAULT, (1, 65536), "samples per pixel of the RGB render"),
         "label_samples": (16, (1, 1024), "rays per pixel of the label pass (matte resolution)"),
+        "lash_spp": (LASH_SPP_DEFAULT, (0, 4096), "more RGB samples in each lash pixel (a square number; 0: none)"),
+        "lash_threshold": (0.05, (0.0, 1.0), "matte above which a pixel is a lash pixel (for lash_spp)"),
         "max_depth": (MAX_DEPTH_DEFAULT, (2, 64), "path length"),
         "rr_depth": (MAX_DEPTH_DEFAULT, (1, 64), "path depth at which Russian roulette starts (>= max_depth: none)"),
         "sampler": ("multijitter", None, "RGB sampler: " + ", ".join(SAMPLERS)),
@@ -220,6 +226,9 @@ def validate(cfg, *, source="config"):
                 raise LashgenError(f"{source}: {sec}.{k}: unknown key (allowed: {', '.join(SPEC[sec])})")
             default, bounds, _ = SPEC[sec][k]
             out[sec][k] = _check(v, default, bounds, f"{source}: {sec}.{k}")
+    lash_spp = out["image"]["lash_spp"]
+    if round(lash_spp ** 0.5) ** 2 != lash_spp:
+        raise LashgenError(f"{source}: image.lash_spp: {lash_spp} must be a square number (0, 1, 4, 9, 16, 25, ...)")
     if out["image"]["sampler"] not in SAMPLERS:
         raise LashgenError(f"{source}: image.sampler: {out['image']['sampler']!r} is not one of {', '.join(SAMPLERS)}")
     for key, allowed in (("light_sampling", LIGHT_SAMPLING), ("denoise", DENOISE_MODES)):

@@ -326,6 +326,7 @@ def encode_sample(spec, config, *, scratch, timings=None, eye=None, flat=False):
     from lashgen.image import add_sensor_noise, auto_exposure, encode_exr, encode_png, to_png8
     from lashgen.render.denoise import render_rgb
     from lashgen.render.labels import label_pass, point_visibility
+    from lashgen.render.lash_samples import lash_pixels
     from lashgen.render.scene import Look, build_scene, LASH_SAMPLES
 
     clock = [time.perf_counter()]
@@ -351,11 +352,13 @@ def encode_sample(spec, config, *, scratch, timings=None, eye=None, flat=False):
                               target=spec.light_target, workdir=str(scratch), skin_hairs=hairs,
                               light_sampling=img["light_sampling"])
     lap("scene")
-    linear = render_rgb(mi, scene, spp=img["spp"], seed=spec.render_seed, denoise_mode=img["denoise"],
-                        max_depth=img["max_depth"], rr_depth=img["rr_depth"])
-    lap("render")
     labels = label_pass(mi, scene, info, cam, subsamples=img["label_samples"], seed=spec.render_seed)
     lap("labels")
+    # the lash pixels get more samples than the rest (render.lash_samples)
+    linear = render_rgb(mi, scene, spp=img["spp"], seed=spec.render_seed, denoise_mode=img["denoise"],
+                        max_depth=img["max_depth"], rr_depth=img["rr_depth"],
+                        lash_pixels=lash_pixels(labels.alpha, img["lash_threshold"]), lash_spp=img["lash_spp"])
+    lap("render")
     pts, _ = lashes.curves(LASH_SAMPLES)
     vis, uv, depth = point_visibility(mi, scene, info, cam, pts)
     lap("keypoints")
