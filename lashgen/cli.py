@@ -82,7 +82,7 @@ def _synth_config(args):
 
     cfg = load_config(args.config) if getattr(args, "config", None) else defaults()
     img = cfg["image"]
-    for key in ("width", "height", "spp", "lash_spp"):
+    for key in ("width", "height", "spp", "lash_spp", "eye_spp"):
         if getattr(args, key, None) is not None:
             img[key] = getattr(args, key)
     if getattr(args, "exr", False):
@@ -236,6 +236,8 @@ def build_parser():
                     "sampler: docs/performance.md)")
     sp.add_argument("--lash-spp", type=int, help="more samples in each lash pixel (default 16, a square "
                     "number; 0: none)")
+    sp.add_argument("--eye-spp", type=int, help="more samples in each pixel seen through the cornea or the "
+                    "tear film (default 0, a square number)")
     sp.add_argument("--workers", type=count_option, help="render workers (local default: one per core, as memory "
                     "allows at 1.5 GiB each, each with cores / workers threads; ray default: as many as the "
                     "cluster's CPUs / --cpus-per-worker allow)")

@@ -64,7 +64,8 @@ STREAMS: dict[str, Stream] = {
     "render.skin_detail": Stream(205, ("variant",), "tiling fine skin relief (microrelief, pores)"),
     "render.skin_regions": Stream(206, ("variant",), "irregularity of the regional wrinkles"),
     "render.environment": Stream(207, (), "a procedural environment map (its seed is the light's)"),
-    "render.lash_samples": Stream(208, ("chunk",), "the extra path-traced samples on the lash pixels"),
+    "render.extra_samples": Stream(208, ("group", "chunk"), "the extra path-traced samples of the noisiest pixels"),
+    "render.extra_pixels": Stream(209, ("chunk",), "the rays that find the pixels seen through the eye's refraction"),
     # model/ (ids 0 and 1 kept from before: the per-lid variates were default_rng([seed, lid, chunk])
     # with lid 0 upper, 1 lower, so a seed still gives every lash the same variates)
     "model.upper_variates": Stream(0, ("chunk",), "uniform variates of the upper lashes, 128 per chunk"),

@@ -233,7 +233,7 @@ from lashgen.synth.sample import draw_spec, _skin_hairs
 from lashgen.render.scene import build_scene, sensor_dict, Look
 from lashgen.render.labels import label_pass
 from lashgen.render.denoise import denoise, guided_integrator, split_guided
-from lashgen.render.lash_samples import add_lash_samples, lash_pixels
+from lashgen.render.extra_samples import REFRACTIVE_SHAPES, add_samples, extra_sample_counts, lash_pixels, pixels_through
 from lashgen.image import auto_exposure, fill_nonfinite, srgb_encode
 LASH_PX = None
 from lashgen.camera import Camera
@@ -261,11 +261,12 @@ def render(scenes, cam, v, seed):  # CPU-seconds of the whole process: the rende
     # a rare NaN sample takes its neighbours' mean, as in synth (lashgen.render.denoise.render_rgb)
     scene = scenes[v.get("lights", "uniform")]
     img = fill_nonfinite(np.asarray(mi.render(scene, sensor=sensor, integrator=integ, seed=seed), dtype=np.float32))[0]
-    if v.get("lash_spp"):  # more samples in the lash pixels (matte > 0.05 of the 16-ray label pass), as synth;
-        # traced through the scene's own sensor: the same camera, lens and film as this one
+    if v.get("lash_spp") or v.get("eye_spp"):  # more samples in the lash pixels (matte > 0.05 of the 16-ray
+        # label pass) and those seen through the eye's refraction, as synth; traced through the
+        # scene's own sensor: the same camera, lens and film as this one
         path_integ = integ if dn != "guided" else mi.load_dict(path)
-        img[..., :3] = add_lash_samples(mi, scene, img[..., :3], v["spp"], LASH_PX, v["lash_spp"], seed,
-                                        integrator=path_integ)
+        groups = extra_sample_counts(LASH_PX[2], [(LASH_PX[0], v["lash_spp"]), (LASH_PX[1], v["eye_spp"])])
+        img[..., :3] = add_samples(mi, scene, img[..., :3], v["spp"], groups, seed, integrator=path_integ)
     if dn == "guided":
         img = denoise(*split_guided(img))
     elif dn == "color":
@@ -312,7 +313,8 @@ for i in range(a["k"]):
         print(json.dumps({"sample": i, "label_samples": n, "cpu_s": cpu, "matte_mae": float(np.abs(lab.alpha - top)[m].mean()),
                           "instances_agree": float((lab.instances == labels[max(labels)][0].instances)[m].mean())}), flush=True)
     lash = labels[16][0].alpha > 0.1 if 16 in labels else top > 0.1
-    LASH_PX = lash_pixels(labels[16][0].alpha if 16 in labels else top, 0.05)
+    LASH_PX = (lash_pixels(labels[16][0].alpha if 16 in labels else top, 0.05),
+               pixels_through(mi, scenes["uniform"], REFRACTIVE_SHAPES, s.render_seed), top.size)
     scale = auto_exposure(ref)
     r8 = to8(ref, scale)
     hr = highpass(r8)
@@ -353,16 +355,17 @@ VARIANTS = [("independent", 64, 8, 5, "uniform", "off"),
 
 def quality(args):
     chosen = VARIANTS
-    if args.variants:  # SAMPLER:SPP:LIGHTS:DENOISE[:MAX_DEPTH[:RR_DEPTH[:LASH_SPP]]] (depth 8, rr 5, lash 0);
-        chosen = []    # the first is the baseline
+    if args.variants:  # SAMPLER:SPP:LIGHTS:DENOISE[:MAX_DEPTH[:RR_DEPTH[:LASH_SPP[:EYE_SPP]]]] (depth 8, rr 5,
+        chosen = []    # no extra samples); the first is the baseline
         for x in args.variants:
-            f = x.split(":") + [""] * 7
+            f = x.split(":") + [""] * 8
             chosen.append((f[0], int(f[1]), int(f[4] or 8), int(f[5] or 5), f[2] or "uniform", f[3] or "off",
-                           int(f[6] or 0)))
-    chosen = [c + (0,) * (7 - len(c)) for c in chosen]
-    variants = [{"name": f"{s} {n} spp, depth {d}, rr {r}, lights {li}, denoise {dn}" + (f", lash +{ls}" if ls else ""),
-                 "sampler": s, "spp": n, "max_depth": d, "rr_depth": r, "lights": li, "denoise": dn, "lash_spp": ls}
-                for s, n, d, r, li, dn, ls in chosen]
+                           int(f[6] or 0), int(f[7] or 0)))
+    chosen = [c + (0,) * (8 - len(c)) for c in chosen]
+    variants = [{"name": f"{s} {n} spp, depth {d}, rr {r}, lights {li}, denoise {dn}" + (f", lash +{ls}" if ls else "")
+                 + (f", eye +{es}" if es else ""), "sampler": s, "spp": n, "max_depth": d, "rr_depth": r, "lights": li,
+                 "denoise": dn, "lash_spp": ls, "eye_spp": es}
+                for s, n, d, r, li, dn, ls, es in chosen]
     l0 = load()
     p = subprocess.Popen([sys.executable, "-c", QUALITY_CODE, json.dumps({**vars(args), "variants": variants})],
                          stdout=subprocess.PIPE, text=True)

@@ -52,33 +52,31 @@ def denoise(color, albedo=None, normal=None):
     return np.maximum(oidn.denoise(c, a, n, hdr=True, quality="high"), 0.0)
 
 
-def render_rgb(mi, scene, *, spp, seed, denoise_mode="off", max_depth=8, rr_depth=5, sensor=0,
-               lash_pixels=None, lash_spp=0):
+def render_rgb(mi, scene, *, spp, seed, denoise_mode="off", max_depth=8, rr_depth=5, sensor=0, extra=None):
     """Linear RGB (h, w, 3) float32 of a scene's sensor: the scene's own integrator when
     ``denoise_mode`` is off, else a path tracer with these depths (guided: with the guides of
-    ``guided_integrator``) followed by ``denoise``. ``lash_spp`` more samples go into each of
-    ``lash_pixels`` (flat indices; render.lash_samples), before the denoiser."""
+    ``guided_integrator``) followed by ``denoise``. ``extra``: (pixels, spp) groups of more
+    samples in those pixels (render.extra_samples), added before the denoiser."""
     if denoise_mode not in DENOISE_MODES:
         raise LashgenError(f"denoise {denoise_mode!r}: not one of {', '.join(DENOISE_MODES)}")
 
-    def more_on_lashes(colour, integrator=None):
-        if lash_pixels is None or lash_spp <= 0:
+    def more_samples(colour, integrator=None):
+        if not extra:
             return colour
-        from lashgen.render.lash_samples import add_lash_samples
+        from lashgen.render.extra_samples import add_samples
 
-        return add_lash_samples(mi, scene, colour, spp, lash_pixels, lash_spp, seed, sensor_index=sensor,
-                                integrator=integrator)
+        return add_samples(mi, scene, colour, spp, extra, seed, sensor_index=sensor, integrator=integrator)
 
     if denoise_mode == "off":
         # a rare NaN sample (the skin's BSDFs at grazing angles) would spoil the exposure of
         # the whole image: such pixels take their neighbours' mean
-        return more_on_lashes(fill_nonfinite(mi.render(scene, sensor=sensor, spp=spp, seed=seed))[0])
+        return more_samples(fill_nonfinite(mi.render(scene, sensor=sensor, spp=spp, seed=seed))[0])
     require_oidn()
     path_dict = {"type": "path", "max_depth": int(max_depth), "rr_depth": int(rr_depth)}
     path = mi.load_dict(path_dict)
     if denoise_mode == "color":
         img = mi.render(scene, sensor=sensor, spp=spp, seed=seed, integrator=path)
-        return denoise(more_on_lashes(fill_nonfinite(img)[0], path))
+        return denoise(more_samples(fill_nonfinite(img)[0], path))
     img = mi.render(scene, sensor=sensor, spp=spp, seed=seed, integrator=mi.load_dict(guided_integrator(path_dict)))
     colour, albedo, normal = split_guided(fill_nonfinite(img)[0])
-    return denoise(more_on_lashes(colour, path), albedo, normal)
+    return denoise(more_samples(colour, path), albedo, normal)

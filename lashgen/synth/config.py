@@ -56,20 +56,20 @@ SAMPLERS = ("independent", "stratified", "multijitter", "orthogonal", "ldsampler
 LIGHT_KINDS = ("rig", "environment", "window", "ring")
 LIGHT_SAMPLING = ("uniform", "power")  # lashgen.render.scene.LIGHT_SAMPLING
 DENOISE_MODES = ("off", "color", "guided")  # lashgen.render.denoise.DENOISE_MODES
-# The render defaults, multijitter at 30 spp with power light sampling, paths of at most 6
-# bounces and no Russian roulette, were chosen by equal-quality measurement
-# (docs/performance.md, "Equal-quality throughput": 320x240, 16 samples, RMSE against a
-# 1024-spp reference): against the former independent 64 spp with uniform light sampling,
-# depth 8 and roulette from depth 5, pooled RMSE 0.86x over the image and 0.997x over the
-# lash pixels, for 2x its images per minute end to end. Roulette adds more noise on the lash
-# pixels (paths through several hairs) than it saves; depth 6 loses nothing measurable. The
-# denoiser (image.denoise) lowers the RMSE further at 16 spp but keeps only half of the
-# lashes' fine detail, so it stays off by default.
+# The render defaults, multijitter at 25 spp with power light sampling, paths of at most 6
+# bounces and no Russian roulette, and 16 more samples in the lash pixels (matte > 0.05;
+# lashgen.render.lash_samples), were chosen by equal-quality measurement (docs/performance.md,
+# "Equal-quality throughput" at 320x240 over 16 samples, and "More samples on the lash pixels"
+# at the defaults' 640x480 over 8 samples, RMSE against 1024-spp references): against the
+# former independent 64 spp with uniform light sampling, depth 8 and roulette from depth 5,
+# pooled RMSE 0.94x over the image and 0.94x over the lash pixels at 640x480 (30 spp without
+# the lash samples: 0.86x and 1.02x, the lashes noisier, since at 640x480 a lash is about a
+# pixel wide). Roulette adds more noise on the lash pixels (paths through several hairs) than
+# it saves; depth 6 loses nothing measurable. The denoiser (image.denoise) lowers the RMSE
+# further at 16 spp but keeps only half of the lashes' fine detail, so it stays off by default.
 SPP_DEFAULT = 25
-# ... and 16 more samples in the lash pixels (matte > 0.05; lashgen.render.lash_samples): at
-# the defaults' 640x480 a lash is about a pixel wide and its pixels were the noisiest
-# (docs/performance.md, "More samples on the lash pixels": 8 samples, 1024-spp references).
 LASH_SPP_DEFAULT = 16
+EYE_SPP_DEFAULT = 0
 MAX_DEPTH_DEFAULT = 6
 # key -> (default, (min allowed, max allowed), unit / meaning). A list default is a range.
 SPEC = {
@@ -80,6 +80,8 @@ SPEC = {
         "label_samples": (16, (1, 1024), "rays per pixel of the label pass (matte resolution)"),
         "lash_spp": (LASH_SPP_DEFAULT, (0, 4096), "more RGB samples in each lash pixel (a square number; 0: none)"),
         "lash_threshold": (0.05, (0.0, 1.0), "matte above which a pixel is a lash pixel (for lash_spp)"),
+        "eye_spp": (EYE_SPP_DEFAULT, (0, 4096), "more RGB samples in each pixel seen through the cornea or the tear "
+                    "film (a square number; 0: none)"),
         "max_depth": (MAX_DEPTH_DEFAULT, (2, 64), "path length"),
         "rr_depth": (MAX_DEPTH_DEFAULT, (1, 64), "path depth at which Russian roulette starts (>= max_depth: none)"),
         "sampler": ("multijitter", None, "RGB sampler: " + ", ".join(SAMPLERS)),
@@ -226,9 +228,10 @@ def validate(cfg, *, source="config"):
                 raise LashgenError(f"{source}: {sec}.{k}: unknown key (allowed: {', '.join(SPEC[sec])})")
             default, bounds, _ = SPEC[sec][k]
             out[sec][k] = _check(v, default, bounds, f"{source}: {sec}.{k}")
-    lash_spp = out["image"]["lash_spp"]
-    if round(lash_spp ** 0.5) ** 2 != lash_spp:
-        raise LashgenError(f"{source}: image.lash_spp: {lash_spp} must be a square number (0, 1, 4, 9, 16, 25, ...)")
+    for key in ("lash_spp", "eye_spp"):
+        n = out["image"][key]
+        if round(n ** 0.5) ** 2 != n:
+            raise LashgenError(f"{source}: image.{key}: {n} must be a square number (0, 1, 4, 9, 16, 25, ...)")
     if out["image"]["sampler"] not in SAMPLERS:
         raise LashgenError(f"{source}: image.sampler: {out['image']['sampler']!r} is not one of {', '.join(SAMPLERS)}")
     for key, allowed in (("light_sampling", LIGHT_SAMPLING), ("denoise", DENOISE_MODES)):

@@ -326,7 +326,7 @@ def encode_sample(spec, config, *, scratch, timings=None, eye=None, flat=False):
     from lashgen.image import add_sensor_noise, auto_exposure, encode_exr, encode_png, to_png8
     from lashgen.render.denoise import render_rgb
     from lashgen.render.labels import label_pass, point_visibility
-    from lashgen.render.lash_samples import lash_pixels
+    from lashgen.render.extra_samples import REFRACTIVE_SHAPES, extra_sample_counts, lash_pixels, pixels_through
     from lashgen.render.scene import Look, build_scene, LASH_SAMPLES
 
     clock = [time.perf_counter()]
@@ -354,10 +354,12 @@ def encode_sample(spec, config, *, scratch, timings=None, eye=None, flat=False):
     lap("scene")
     labels = label_pass(mi, scene, info, cam, subsamples=img["label_samples"], seed=spec.render_seed)
     lap("labels")
-    # the lash pixels get more samples than the rest (render.lash_samples)
+    # the noisiest pixels get more samples than the rest (render.extra_samples)
+    eye_px = pixels_through(mi, scene, REFRACTIVE_SHAPES, spec.render_seed) if img["eye_spp"] else []
+    extra = extra_sample_counts(labels.alpha.size, [(lash_pixels(labels.alpha, img["lash_threshold"]), img["lash_spp"]),
+                                                    (eye_px, img["eye_spp"])])
     linear = render_rgb(mi, scene, spp=img["spp"], seed=spec.render_seed, denoise_mode=img["denoise"],
-                        max_depth=img["max_depth"], rr_depth=img["rr_depth"],
-                        lash_pixels=lash_pixels(labels.alpha, img["lash_threshold"]), lash_spp=img["lash_spp"])
+                        max_depth=img["max_depth"], rr_depth=img["rr_depth"], extra=extra)
     lap("render")
     pts, _ = lashes.curves(LASH_SAMPLES)
     vis, uv, depth = point_visibility(mi, scene, info, cam, pts)

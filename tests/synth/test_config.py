@@ -48,6 +48,7 @@ def test_partial_config_overrides_only_its_keys(tmp_path):
     ({"image": {"width": 64.5}}, r"image.width: 64.5 must be a whole number"),
     ({"image": {"lash_spp": 10}}, r"c.json: image.lash_spp: 10 must be a square number \(0, 1, 4, 9, 16"),
     ({"image": {"lash_spp": -4}}, r"image.lash_spp: -4 is outside the allowed range \[0, 4096\]"),
+    ({"image": {"eye_spp": 50}}, r"c.json: image.eye_spp: 50 must be a square number"),
     ({"image": {"lash_threshold": 1.5}}, r"image.lash_threshold: 1.5 is outside the allowed range \[0, 1\]"),
     ({"image": {"exr": 1}}, r"image.exr: 1 must be true or false"),
     ({"look": {"lash_model": "fur"}}, r"look.lash_model: 'fur' is not hair or diffuse"),
