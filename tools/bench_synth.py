@@ -555,6 +555,9 @@ def settings(args):
     former_name = "former: independent 64 spp, uniform lights, 1 worker" + (
         f", code of {args.former_code}" if args.former_code else "")
     runs = {former_name: [], today: []}
+    also = "today's code with " + args.also_config if args.also_config else None
+    if also:  # a third side in the same rounds, e.g. the defaults before today's
+        runs[also] = []
     with tempfile.TemporaryDirectory() as tmp:
         former = Path(tmp) / "former.json"
         # with today's code, the rest of the former settings too (a former checkout has them as
@@ -564,19 +567,24 @@ def settings(args):
                                                 "lash_spp": 0}}))
         changed = Path(tmp) / "today.json"
         changed.write_text(args.config or "{}")
+        third = Path(tmp) / "also.json"
+        third.write_text(args.also_config or "{}")
         for rep in range(args.repeats):
             order = list(runs) if rep % 2 == 0 else list(runs)[::-1]  # alternate who goes first
             for name in order:
-                out = Path(tmp) / f"{rep}_{len(runs[name])}_{name[:6]}"
+                side = list(runs).index(name)
+                out = Path(tmp) / f"{rep}_{side}"
                 cmd = [sys.executable, "-m", "lashgen.cli", "synth", "--n", str(args.k), "--out", str(out), "--quiet",
                        "--seed", str(args.seed)]
                 if name.startswith("former"):
                     cmd += ["--config", str(former), "--workers", "1"]
+                elif name == also:
+                    cmd += ["--config", str(third)]
                 elif args.config:
                     cmd += ["--config", str(changed)]
                 # drjit keeps compiled kernels in $HOME/.drjit: each run gets an empty one, so
                 # that every run compiles its kernels as a user's first run does
-                home = Path(tmp) / f"home_{rep}_{len(runs[name])}_{name[:6]}"
+                home = Path(tmp) / f"home_{rep}_{side}"
                 home.mkdir()
                 env, cwd = {**os.environ, "HOME": str(home)}, None
                 if name.startswith("former") and args.former_code:
@@ -588,11 +596,12 @@ def settings(args):
                 runs[name].append(wall)
                 print(f"round {rep + 1}, {name}: {wall:.0f} s = {60.0 * args.k / wall:.2f} images/min "
                       f"({cpu / args.k:.1f} CPU-s per image) [{l0} -> {load()}]", flush=True)
-    (a, wa), (b, wb) = runs.items()
-    ratios = [x / y for x, y in zip(wa, wb)]
-    print(f"{args.k} samples of seed {args.seed} at the defaults' size: median {statistics.median(wa):.0f} s vs "
-          f"{statistics.median(wb):.0f} s; today's images/min / former's: median {statistics.median(ratios):.2f}x "
-          f"(rounds {', '.join(f'{r:.2f}' for r in ratios)})")
+    (a, wa), *others = runs.items()
+    for b, wb in others:
+        ratios = [x / y for x, y in zip(wa, wb)]
+        print(f"{args.k} samples of seed {args.seed} at the defaults' size: median {statistics.median(wa):.0f} s vs "
+              f"{statistics.median(wb):.0f} s ({b}); images/min / former's: median {statistics.median(ratios):.2f}x "
+              f"(rounds {', '.join(f'{r:.2f}' for r in ratios)})")
 
 
 def main():
@@ -621,6 +630,8 @@ def main():
     ap.add_argument("--spp", type=int)
     ap.add_argument("--sizes", type=int, nargs="+", default=[50, 500])
     ap.add_argument("--former-code", help="settings: a checkout whose code runs the former side")
+    ap.add_argument("--also-config", help="settings: a third side in the same rounds, today's code with this "
+                    "JSON config")
     ap.add_argument("--config", help="settings: a JSON config applied to today's side, e.g. "
                     "'{\"image\": {\"spp\": 30}}'")
     args = ap.parse_args()
