@@ -14,6 +14,7 @@ samples, and the combined mean is as unbiased as the render's.
 import numpy as np
 
 from lashgen.errors import LashgenError
+from lashgen.render.labels import aligned_floats, shape_id
 from lashgen.seeds import render_seed, stream
 
 CHUNK_RAYS = 2_000_000  # rays per launch: bounds the memory of a 2048x1536 view
@@ -24,17 +25,6 @@ REFRACTIVE_SHAPES = ("eye_cornea", "eye_tear_upper", "eye_tear_lower")
 def lash_pixels(alpha, threshold):
     """Flat indices of the pixels whose matte is above ``threshold`` (the label pass's alpha)."""
     return np.flatnonzero(np.asarray(alpha).ravel() > threshold)
-
-
-def _floats(mi, values):
-    """A mi.Float of ``values`` read from a 64-byte aligned copy (drjit compiles a buffer's
-    alignment into the kernel; see lashgen.render.labels._floats)."""
-    values = np.asarray(values, dtype=np.float32).ravel()
-    buf = np.empty(values.size + 16, np.float32)
-    start = (-buf.ctypes.data % 64) // 4
-    out = buf[start:start + values.size]
-    out[:] = values
-    return mi.Float(out)
 
 
 def _camera_rays(mi, sensor, pixels, k, seed, name, index):
@@ -55,8 +45,8 @@ def _camera_rays(mi, sensor, pixels, k, seed, name, index):
     sampler = mi.load_dict({"type": "independent"})
     # the seed is read from memory, not compiled in, so every sample runs the same kernel
     sampler.seed(dr.opaque(mi.UInt32, render_seed(seed, name, *index)), n * spp)
-    ray, weight = sensor.sample_ray_differential(0.0, 0.5, mi.Point2f(_floats(mi, x), _floats(mi, y)),
-                                                 sampler.next_2d())
+    position = mi.Point2f(aligned_floats(mi, x), aligned_floats(mi, y))
+    ray, weight = sensor.sample_ray_differential(0.0, 0.5, position, sampler.next_2d())
     return ray, weight, sampler
 
 
@@ -65,8 +55,6 @@ def pixels_through(mi, scene, shape_ids, seed, *, sensor_index=0, chunk_rays=CHU
     points) first hits one of the shapes named ``shape_ids`` (those the scene lacks are
     skipped)."""
     import drjit as dr
-
-    from lashgen.render.labels import shape_id
 
     sensor = scene.sensors()[sensor_index]
     w, h = (int(v) for v in sensor.film().size())

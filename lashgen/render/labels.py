@@ -127,7 +127,7 @@ def label_pass(mi, scene, info, camera, *, sensor_index=0, subsamples=16, seed=0
     return Labels(alpha=alpha.reshape(h, w), instances=inst, classes=classes, depth=depth.reshape(h, w))
 
 
-def _floats(mi, values):
+def aligned_floats(mi, values):
     """A mi.Float of ``values`` read from a 64-byte aligned copy: drjit compiles the alignment
     of a buffer it reads into the kernel, and numpy's buffers are aligned only by chance."""
     values = np.asarray(values, dtype=np.float32).ravel()
@@ -142,7 +142,7 @@ def _vector3(mi, cls, rows):
     """A Mitsuba 3-vector of (n, 3) rows, one aligned buffer per component: one built from a
     (3, n) array would read its rows at offsets n and 2n compiled into the kernel, so every
     point count would compile a kernel of its own."""
-    return cls(*(_floats(mi, rows[:, k]) for k in range(3)))
+    return cls(*(aligned_floats(mi, rows[:, k]) for k in range(3)))
 
 
 def point_visibility(mi, scene, info, camera, points, *, tolerance=0.05):
@@ -167,7 +167,7 @@ def point_visibility(mi, scene, info, camera, points, *, tolerance=0.05):
             break
         idx = np.nonzero(active)[0]
         ray = mi.Ray3f(_vector3(mi, mi.Point3f, start[idx]), _vector3(mi, mi.Vector3f, d[idx]))
-        ray.maxt = _floats(mi, np.maximum(remaining[idx] - tolerance, 1e-4))
+        ray.maxt = aligned_floats(mi, np.maximum(remaining[idx] - tolerance, 1e-4))
         si = scene.ray_intersect(ray)
         valid, ids, t = si.is_valid(), dr.reinterpret_array(mi.UInt32, si.shape), si.t
         dr.eval(valid, ids, t)  # one kernel for the three

@@ -58,8 +58,8 @@ LIGHT_SAMPLING = ("uniform", "power")  # lashgen.render.scene.LIGHT_SAMPLING
 DENOISE_MODES = ("off", "color", "guided")  # lashgen.render.denoise.DENOISE_MODES
 # The render defaults, multijitter at 25 spp with power light sampling, paths of at most 6
 # bounces and no Russian roulette, and 16 more samples in the lash pixels (matte > 0.05;
-# lashgen.render.lash_samples), were chosen by equal-quality measurement (docs/performance.md,
-# "Equal-quality throughput" at 320x240 over 16 samples, and "More samples on the lash pixels"
+# lashgen.render.extra_samples), were chosen by equal-quality measurement (docs/performance.md,
+# "Equal-quality throughput" at 320x240 over 16 samples, and "More samples where the noise is"
 # at the defaults' 640x480 over 8 samples, RMSE against 1024-spp references): against the
 # former independent 64 spp with uniform light sampling, depth 8 and roulette from depth 5,
 # pooled RMSE 0.94x over the image and 0.94x over the lash pixels at 640x480 (30 spp without
