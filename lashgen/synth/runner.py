@@ -261,8 +261,14 @@ def _check_run_file(out_dir, settings):
         if not isinstance(old, dict) or "config" not in old:
             raise LashgenError(f"{path}: not a synth run file (an object with version, n, seed and config); "
                                f"refusing to touch this dataset, use another --out")
+        old = _with_later_keys(old)
         if old != settings:
             diff = sorted(k for k in set(old) | set(settings) if old.get(k) != settings.get(k))
+            if diff == ["config"]:  # name the config keys that differ, e.g. image.spp
+                a, b = old["config"], settings["config"]
+                diff = [f"{sec}.{k}" for sec in sorted(set(a) | set(b)) if isinstance(a.get(sec), dict)
+                        and isinstance(b.get(sec), dict)
+                        for k in sorted(set(a[sec]) | set(b[sec])) if a[sec].get(k) != b[sec].get(k)] or diff
             raise LashgenError(f"{out_dir}: holds a dataset made with other settings ({', '.join(diff)} differ); "
                                f"use another --out or the same options")
         return
@@ -270,6 +276,20 @@ def _check_run_file(out_dir, settings):
         raise LashgenError(f"{path}: missing, but {out_dir} holds samples; its settings are unknown, so it "
                            f"cannot be resumed (use another --out)")
     write_json(path, settings)
+
+
+# render settings added since a run file could have been written, with the values that
+# render as the code before them did (no extra samples), so such a dataset resumes with
+# `--spp 30 --lash-spp 0` (its spp is in its run file)
+LATER_IMAGE_KEYS = {"lash_spp": 0, "lash_threshold": 0.05, "eye_spp": 0}
+
+
+def _with_later_keys(old):
+    config = old.get("config")
+    if not isinstance(config, dict) or not isinstance(config.get("image"), dict):
+        return old
+    image = {**{k: v for k, v in LATER_IMAGE_KEYS.items() if k not in config["image"]}, **config["image"]}
+    return {**old, "config": {**config, "image": image}}
 
 
 def clean_temporaries(out_dir):

@@ -258,3 +258,19 @@ def test_default_local_workers_are_one_per_core_as_memory_allows(tmp_path):
     meminfo.write_text("MemTotal:       24000000 kB\nMemAvailable:    3145728 kB\n")
     assert runner.available_memory_gib(meminfo) == 3.0
     assert runner.available_memory_gib(tmp_path / "missing") is None
+
+
+def test_a_dataset_from_before_the_extra_samples_resumes_with_its_settings(tmp_path):
+    """A run file written before image.lash_spp / eye_spp existed lacks them: it resumes with
+    the options that render as that code did, and other options are refused by name."""
+    from lashgen.errors import LashgenError
+    from lashgen.synth.config import validate
+
+    before = validate({"image": {"spp": 30}})
+    for key in ("lash_spp", "lash_threshold", "eye_spp"):
+        del before["image"][key]
+    (tmp_path / runner.RUN_FILE).write_text(json.dumps({"version": 2, "n": 4, "seed": 0, "config": before}))
+    same = validate({"image": {"spp": 30, "lash_spp": 0}})
+    runner._check_run_file(tmp_path, {"version": 2, "n": 4, "seed": 0, "config": same})
+    with pytest.raises(LashgenError, match=r"other settings \(image.lash_spp, image.spp differ\)"):
+        runner._check_run_file(tmp_path, {"version": 2, "n": 4, "seed": 0, "config": validate({})})
