@@ -12,7 +12,7 @@ PY=${PYTHON:-python}
 SYNTH="$PY -m lashgen synth --width 256 --height 192 --spp 8 --lash-spp 0 --workers 1 --quiet"
 HERE=$(cd "$(dirname "$0")" && pwd)
 # the held-out sets (data stage), scored by the curve and eval stages
-HELD="$D/heldout_studio320 $D/heldout_studio640 $D/heldout_studio640_default $D/heldout_light $D/heldout_light640_default $D/heldout_capture12_1024 $D/heldout_capture12_2048"
+HELD="$D/heldout_studio320 $D/heldout_studio640 $D/heldout_studio640_default $D/heldout_studio640_new $D/heldout_light $D/heldout_light640_default $D/heldout_capture12_1024 $D/heldout_capture12_2048"
 
 if [[ $STAGE == data || $STAGE == all ]]; then
   # training data: 120 studio samples (default camera ranges, fov 11-15.5 deg) and 80 close-ups
@@ -32,6 +32,8 @@ if [[ $STAGE == data || $STAGE == all ]]; then
   # and 24 people (the first 12 are studio640's) at synth's former default render settings (30 spp)
   $PY -m lashgen synth --n 24 --out $D/heldout_studio640_default --spp 30 --lash-spp 0 --seed 5000 --workers 1 \
       --quiet $TRUTH
+  # the same 24 people at synth's render defaults since (25 spp + 16 on the lash pixels)
+  $PY -m lashgen synth --n 24 --out $D/heldout_studio640_new --seed 5000 --quiet $TRUTH
   $SYNTH --n 12 --out $D/heldout_light --seed 6000 --config $HERE/segmenter/heldout_lighting.json
   # the same people and held-out lighting at synth's former default render settings (640x480, 30 spp)
   $PY -m lashgen synth --n 12 --out $D/heldout_light640_default --spp 30 --lash-spp 0 --seed 6000 --workers 1 --quiet \
