@@ -235,7 +235,7 @@ from lashgen.render.labels import label_pass
 from lashgen.render.denoise import denoise, guided_integrator, split_guided
 from lashgen.render.extra_samples import REFRACTIVE_SHAPES, add_samples, extra_sample_counts, lash_pixels, pixels_through
 from lashgen.image import auto_exposure, fill_nonfinite, srgb_encode
-LASH_PX = None
+EXTRA_PIXELS = None  # per sample: (lash pixels, pixels seen through the eye's refraction, pixel count)
 from lashgen.camera import Camera
 from lashgen.eye import build_eye_region, Morphology
 from lashgen.model import sample_lashes
@@ -265,7 +265,8 @@ def render(scenes, cam, v, seed):  # CPU-seconds of the whole process: the rende
         # label pass) and those seen through the eye's refraction, as synth; traced through the
         # scene's own sensor: the same camera, lens and film as this one
         path_integ = integ if dn != "guided" else mi.load_dict(path)
-        groups = extra_sample_counts(LASH_PX[2], [(LASH_PX[0], v["lash_spp"]), (LASH_PX[1], v["eye_spp"])])
+        lash_px, eye_px, n_px = EXTRA_PIXELS
+        groups = extra_sample_counts(n_px, [(lash_px, v["lash_spp"]), (eye_px, v["eye_spp"])])
         img[..., :3] = add_samples(mi, scene, img[..., :3], v["spp"], groups, seed, integrator=path_integ)
     if dn == "guided":
         img = denoise(*split_guided(img))
@@ -313,8 +314,9 @@ for i in range(a["k"]):
         print(json.dumps({"sample": i, "label_samples": n, "cpu_s": cpu, "matte_mae": float(np.abs(lab.alpha - top)[m].mean()),
                           "instances_agree": float((lab.instances == labels[max(labels)][0].instances)[m].mean())}), flush=True)
     lash = labels[16][0].alpha > 0.1 if 16 in labels else top > 0.1
-    LASH_PX = (lash_pixels(labels[16][0].alpha if 16 in labels else top, 0.05),
-               pixels_through(mi, scenes["uniform"], REFRACTIVE_SHAPES, s.render_seed), top.size)
+    eye_px = (pixels_through(mi, scenes["uniform"], REFRACTIVE_SHAPES, s.render_seed)
+              if any(v.get("eye_spp") for v in a["variants"]) else [])
+    EXTRA_PIXELS = (lash_pixels(labels[16][0].alpha if 16 in labels else top, 0.05), eye_px, top.size)
     scale = auto_exposure(ref)
     r8 = to8(ref, scale)
     hr = highpass(r8)

@@ -11,6 +11,7 @@ import numpy as np
 
 from lashgen.errors import LashgenError
 from lashgen.image import fill_nonfinite
+from lashgen.render.extra_samples import add_samples
 
 GUIDES = "albedo:albedo,normal:sh_normal"
 DENOISE_MODES = ("off", "color", "guided")
@@ -63,8 +64,6 @@ def render_rgb(mi, scene, *, spp, seed, denoise_mode="off", max_depth=8, rr_dept
     def more_samples(colour, integrator=None):
         if not extra:
             return colour
-        from lashgen.render.extra_samples import add_samples
-
         return add_samples(mi, scene, colour, spp, extra, seed, sensor_index=sensor, integrator=integrator)
 
     if denoise_mode == "off":

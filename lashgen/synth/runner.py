@@ -263,12 +263,9 @@ def _check_run_file(out_dir, settings):
                                f"refusing to touch this dataset, use another --out")
         old = _with_later_keys(old)
         if old != settings:
-            diff = sorted(k for k in set(old) | set(settings) if old.get(k) != settings.get(k))
+            diff = _differing(old, settings)
             if diff == ["config"]:  # name the config keys that differ, e.g. image.spp
-                a, b = old["config"], settings["config"]
-                diff = [f"{sec}.{k}" for sec in sorted(set(a) | set(b)) if isinstance(a.get(sec), dict)
-                        and isinstance(b.get(sec), dict)
-                        for k in sorted(set(a[sec]) | set(b[sec])) if a[sec].get(k) != b[sec].get(k)] or diff
+                diff = _differing(old["config"], settings["config"], nested=True) or diff
             raise LashgenError(f"{out_dir}: holds a dataset made with other settings ({', '.join(diff)} differ); "
                                f"use another --out or the same options")
         return
@@ -276,6 +273,16 @@ def _check_run_file(out_dir, settings):
         raise LashgenError(f"{path}: missing, but {out_dir} holds samples; its settings are unknown, so it "
                            f"cannot be resumed (use another --out)")
     write_json(path, settings)
+
+
+def _differing(a, b, *, nested=False):
+    """Sorted keys whose values differ between two dicts; ``nested``: of sections of keys
+    ("image.spp"), where a section is a dict on both sides."""
+    keys = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+    if not nested:
+        return keys
+    return [f"{sec}.{k}" for sec in keys if isinstance(a.get(sec), dict) and isinstance(b.get(sec), dict)
+            for k in _differing(a[sec], b[sec])]
 
 
 # render settings added since a run file could have been written, with the values that
