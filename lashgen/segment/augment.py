@@ -3,8 +3,11 @@
 ``augment(sample, rng, *, size)`` takes a dataset sample (``image`` (h, w, 3) float sRGB,
 ``alpha`` (h, w) float) and returns a (size, size) crop after: a random scale and
 rotation about a random centre (geometry applied to image and alpha alike), a horizontal
-flip, then on the image only: defocus or motion blur, colour and exposure jitter, sensor
-noise and JPEG compression. All draws come from ``rng``.
+flip, then on the image only: optionally a fade of the lashes toward the skin behind them
+(``lash_fade``: pale, low-contrast lashes), defocus or motion blur, optionally a veil toward a
+flat colour (``veil``: haze, flare and washed-out light), colour and exposure jitter, sensor
+noise and JPEG compression. All draws come from ``rng``; the optional steps draw nothing when
+off, so the default augmentations stay as they were.
 """
 
 import cv2
@@ -53,8 +56,39 @@ def geometry(image, alpha, rng, *, size, scale=(0.6, 1.3), rotate=20.0):
     return np.ascontiguousarray(img), np.ascontiguousarray(a)
 
 
-def photometric(image, rng):
-    """Blur, colour/exposure jitter, noise and JPEG on an (h, w, 3) float sRGB image."""
+def behind_lashes(image, alpha, *, sigma=4.0):
+    """The skin behind the lashes, estimated by a normalised blur of the pixels without lash
+    (a partly covered pixel carries lash colour, so only alpha ~ 0 counts)."""
+    w = (alpha <= 0.01).astype(np.float32)
+    num = cv2.GaussianBlur(image * w[..., None], (0, 0), sigma)
+    den = cv2.GaussianBlur(w, (0, 0), sigma)[..., None]
+    return np.where(den > 1e-3, num / np.maximum(den, 1e-3), image).astype(np.float32)
+
+
+def lash_fade(image, alpha, rng, *, most, p=0.4):
+    """With probability ``p``, blend each lash pixel toward the skin behind it by up to ``most``
+    of its matte: lashes that stand out less from the skin (pale lashes, lashes lit from
+    above), with the matte unchanged."""
+    if most <= 0 or rng.random() >= p:
+        return image
+    k = np.float32(rng.uniform(0, most))
+    a = (k * alpha)[..., None]
+    return (image + a * (behind_lashes(image, alpha) - image)).astype(np.float32)
+
+
+def veil_toward_flat(image, rng, *, most, p=0.35):
+    """With probability ``p``, blend the whole image toward a flat colour near its mean by up
+    to ``most``: haze, lens flare and washed-out light lower every contrast at once."""
+    if most <= 0 or rng.random() >= p:
+        return image
+    flat = np.clip(image.reshape(-1, 3).mean(0) * rng.uniform(0.9, 1.4, 3), 0, 1).astype(np.float32)
+    h = np.float32(rng.uniform(0, most))
+    return (image + h * (flat - image)).astype(np.float32)
+
+
+def photometric(image, rng, *, veil=0.0):
+    """Blur, an optional veil (``veil_toward_flat``), colour/exposure jitter, noise and JPEG on
+    an (h, w, 3) float sRGB image."""
     img = image.astype(np.float32)
     u = rng.random()
     if u < 0.25:
@@ -62,6 +96,7 @@ def photometric(image, rng):
     elif u < 0.4:
         img = cv2.filter2D(img, -1, motion_kernel(rng.uniform(2, 6), rng.uniform(0, 180)),
                            borderType=cv2.BORDER_REFLECT)
+    img = veil_toward_flat(img, rng, most=veil)
     gain = rng.uniform(0.88, 1.12, 3).astype(np.float32) * np.float32(rng.uniform(0.7, 1.3))
     img = np.clip(img * gain, 0, 1) ** np.float32(rng.uniform(0.8, 1.25))
     sigma = rng.uniform(0, 0.03)
@@ -75,10 +110,11 @@ def photometric(image, rng):
     return np.ascontiguousarray(img, dtype=np.float32)
 
 
-def augment(sample, rng, *, size):
+def augment(sample, rng, *, size, veil=0.0, fade=0.0):
     img, a = geometry(sample["image"], sample["alpha"], rng, size=size)
+    a = np.clip(a, 0, 1).astype(np.float32)
     out = dict(sample)
-    out["image"], out["alpha"] = photometric(img, rng), np.clip(a, 0, 1).astype(np.float32)
+    out["image"], out["alpha"] = photometric(lash_fade(img, a, rng, most=fade), rng, veil=veil), a
     return out
 
 

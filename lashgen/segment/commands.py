@@ -24,7 +24,7 @@ def cmd_train_segmenter(args):
     s = TrainSettings(data=args.data, out=args.out, epochs=args.epochs, size=args.size, batch=args.batch,
                       lr=args.lr, device=args.device, seed=args.seed, limit=args.limit, max_minutes=args.max_minutes,
                       threads=args.threads, quiet=args.quiet, widths=args.widths, stem_depth=args.stem_depth,
-                      precision=args.precision)
+                      precision=args.precision, veil=args.veil, lash_fade=args.lash_fade)
     record, _ = train(s)
     print(f"wrote {args.out} ({record['parameters']} parameters, {record['train_samples']} training samples, "
           f"best held-out loss {record['best_held_out_loss']:.4f}, {record['minutes']:.1f} min)", file=sys.stderr)
@@ -125,6 +125,12 @@ def register(sub, eye_help):
     sp.add_argument("--precision", choices=["auto", "bf16", "fp32"], default="auto",
                     help="bf16: bfloat16 autocast, about 2x faster where the processor has bf16 units; "
                          "auto (default): bf16 there, else fp32")
+    sp.add_argument("--veil", type=float, default=0.0,
+                    help="augment: blend a third of the images toward a flat colour by up to this much "
+                         "(haze, washed-out light; default 0 = off)")
+    sp.add_argument("--lash-fade", type=float, default=0.0,
+                    help="augment: blend the lashes of 40%% of the crops toward the skin behind them by up to "
+                         "this much of their matte (pale, low-contrast lashes; default 0 = off)")
     sp.set_defaults(func=cmd_train_segmenter)
 
     sp = sub.add_parser("segment", help="lash alpha of images or a capture's views with an ONNX segmenter "

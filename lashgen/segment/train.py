@@ -38,6 +38,8 @@ class TrainSettings:
                                     # and elapsed time is further along, and training ends with it
     limit: int = 0                  # use only the first N samples of each folder (0 = all)
     augment: bool = True
+    veil: float = 0.0               # most blend of an image toward a flat colour (0 = off; augment.py)
+    lash_fade: float = 0.0          # most blend of lash pixels toward the skin behind them (0 = off)
     device: str = "cpu"
     seed: int = 0
     threads: int = 0                # torch CPU threads (0 = torch's default)
@@ -53,7 +55,8 @@ class TrainSettings:
         checks = [("epochs", self.epochs >= 1, ">= 1"), ("size", self.size >= 32 and self.size % 16 == 0,
                   "a multiple of 16, >= 32"), ("batch", self.batch >= 1, ">= 1"), ("lr", 0 < self.lr <= 1, "in (0, 1]"),
                   ("val_fraction", 0 < self.val_fraction < 0.5, "in (0, 0.5)"), ("limit", self.limit >= 0, ">= 0"),
-                  ("max_minutes", self.max_minutes >= 0, ">= 0"),
+                  ("max_minutes", self.max_minutes >= 0, ">= 0"), ("veil", 0 <= self.veil < 1, "in [0, 1)"),
+                  ("lash_fade", 0 <= self.lash_fade <= 1, "in [0, 1]"),
                   ("widths", len(self.widths) == 5 and all(int(x) >= 1 for x in self.widths), "5 channel counts >= 1"),
                   ("stem_depth", 1 <= self.stem_depth <= 4, "in 1..4"), ("device", self.device in DEVICES,
                   f"one of {', '.join(DEVICES)}"), ("precision", self.precision in PRECISIONS,
@@ -253,7 +256,7 @@ def train(settings):
             idx = order[k * s.batch:(k + 1) * s.batch]
             brng = np.random.default_rng([s.seed, 2, epoch, k])
             if s.augment:
-                samples = [augment(items[i], brng, size=s.size) for i in idx]
+                samples = [augment(items[i], brng, size=s.size, veil=s.veil, fade=s.lash_fade) for i in idx]
             else:
                 samples = [center_pad(items[i], multiple=STRIDE) for i in idx]
                 hh = min(b["alpha"].shape[0] for b in samples)

@@ -264,6 +264,8 @@ def _check_run_file(out_dir, settings):
         old = _with_later_keys(old)
         if old != settings:
             diff = _differing(old, settings)
+            if diff == ["n"] and isinstance(old["n"], int):
+                return _grow_run(path, old["n"], settings)
             if diff == ["config"]:  # name the config keys that differ, e.g. image.spp
                 diff = _differing(old["config"], settings["config"], nested=True) or diff
             raise LashgenError(f"{out_dir}: holds a dataset made with other settings ({', '.join(diff)} differ); "
@@ -272,6 +274,16 @@ def _check_run_file(out_dir, settings):
     if (Path(out_dir) / manifest.MANIFEST).exists():
         raise LashgenError(f"{path}: missing, but {out_dir} holds samples; its settings are unknown, so it "
                            f"cannot be resumed (use another --out)")
+    write_json(path, settings)
+
+
+def _grow_run(path, old_n, settings):
+    """A larger --n grows a dataset (sample i depends only on the seed and i, so the samples
+    already written stay as they are); a smaller one is refused, since the run file and
+    `verify` would no longer agree on what the dataset holds."""
+    if settings["n"] < old_n:
+        raise LashgenError(f"{path.parent}: holds a dataset of n {old_n}; --n can grow it but not shrink it "
+                           f"(use --n {old_n} or more, or another --out)")
     write_json(path, settings)
 
 

@@ -6,6 +6,7 @@ import hashlib
 import json
 import os
 from pathlib import Path
+import shutil
 import signal
 import subprocess
 import sys
@@ -55,6 +56,27 @@ def test_rerun_of_a_finished_dataset_does_nothing(dataset):
 def test_changed_settings_are_refused(dataset):
     r = synth(dataset, 3, "--seed", "3")
     assert r.returncode == 2 and "other settings" in r.stderr and "seed" in r.stderr
+
+
+def test_a_larger_n_grows_a_dataset_and_keeps_its_samples(dataset, tmp_path):
+    grown = tmp_path / "grown"
+    shutil.copytree(dataset, grown)
+    before = (grown / "manifest.jsonl").read_bytes()
+    r = synth(grown, 4, "--seed", "2")
+    assert r.returncode == 0, r.stderr
+    after = (grown / "manifest.jsonl").read_bytes()
+    assert after.startswith(before)                  # the three samples stay, byte for byte
+    rows, _ = read_rows(grown)
+    assert sorted(row["index"] for row in rows) == [0, 1, 2, 3]
+    assert json.loads((grown / "synth.json").read_text())["n"] == 4
+    assert verify_dataset(grown) == []
+
+
+def test_a_smaller_n_is_refused_and_changes_nothing(dataset):
+    before = (dataset / "synth.json").read_bytes()
+    r = synth(dataset, 2, "--seed", "2")
+    assert r.returncode == 2 and "n 3" in r.stderr and "--n can grow it but not shrink it" in r.stderr
+    assert (dataset / "synth.json").read_bytes() == before
 
 
 def test_kill_and_resume_finishes_exactly_n(tmp_path):
