@@ -49,11 +49,12 @@ if [[ $STAGE == train || $STAGE == all ]]; then
   # widths 32-48-64-96-128 with three full-resolution blocks (0.87 M parameters), bfloat16
   # autocast (about 2x faster steps on a CPU with bf16 units; weights and export stay float32),
   # 5000 epochs or 75 minutes, whichever comes first (the one-cycle schedule follows whichever is
-  # further along, so the run anneals either way; lashseg.json records what it ran: 75 min, 557
-  # epochs, 15 569 steps on one core while the other trained a second model)
+  # further along, so the run anneals either way; lashseg.json records what it ran: 75 min, 627
+  # epochs, 17 529 steps on one core while the other trained a second model). --veil and
+  # --lash-fade: washed-out images and pale lashes, for lighting the data never shows
   $PY -m lashgen train-segmenter --data $D/wide:120 --data $D/zoom:80 --data $D/wide512:40 \
       --out $D/models/lashseg.onnx --epochs 5000 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 \
-      --widths 32,48,64,96,128 --stem-depth 3 --precision bf16 --max-minutes 75
+      --widths 32,48,64,96,128 --stem-depth 3 --precision bf16 --max-minutes 75 --veil 0.3 --lash-fade 0.5
 fi
 
 if [[ $STAGE == curve ]]; then
