@@ -126,7 +126,7 @@ def register(sub, eye_help):
                     help="bf16: bfloat16 autocast, about 2x faster where the processor has bf16 units; "
                          "auto (default): bf16 there, else fp32")
     sp.add_argument("--veil", type=float, default=0.0,
-                    help="augment: blend a third of the images toward a flat colour by up to this much "
+                    help="augment: blend 35%% of the crops toward a flat colour by up to this much "
                          "(haze, washed-out light; default 0 = off)")
     sp.add_argument("--lash-fade", type=float, default=0.0,
                     help="augment: blend the lashes of 40%% of the crops toward the skin behind them by up to "
