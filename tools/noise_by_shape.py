@@ -12,11 +12,12 @@ exposure, as the quality benchmark scores it.
 """
 
 import argparse
+from pathlib import Path
 import sys
 
 import numpy as np
 
-sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
 def main():
@@ -65,7 +66,8 @@ def main():
         pi = scene.ray_intersect_preliminary(ray)
         hit = np.asarray(dr.select(dr.isfinite(pi.t), dr.reinterpret_array(mi.UInt32, pi.shape), 0))
         names = {shape_id(mi, sh): sh.id() for sh in scene.shapes()}
-        what = np.array([names.get(int(v), "nothing") for v in hit], dtype=object)
+        ids, which = np.unique(hit, return_inverse=True)  # name each distinct shape id once
+        what = np.array([names.get(int(v), "nothing") for v in ids], dtype=object)[which.ravel()]
         alpha = label_pass(mi, scene, info, cam, subsamples=16, seed=s.render_seed).alpha.ravel()
         what[alpha > 0.05] = "lash pixels (matte > 0.05)"
         for name in set(what):

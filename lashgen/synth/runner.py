@@ -251,7 +251,8 @@ class Progress:
 
 
 def _check_run_file(out_dir, settings):
-    """Write the run file of a new dataset, or check a resumed one's against ``settings``.
+    """Write the run file of a new dataset, or check a resumed one's against ``settings`` (a
+    larger n alone grows it: ``_grow_run``).
     A dataset whose run file is missing (but which has samples), unreadable or not a run
     file is refused and never rewritten: its settings are unknown, so new samples could
     mix two settings in one dataset."""
