@@ -4,9 +4,11 @@
 ``alpha`` (h, w) float) and returns a (size, size) crop after: a random scale and
 rotation about a random centre (geometry applied to image and alpha alike), a horizontal
 flip, then on the image only: optionally a fade of the lashes toward the skin behind them
-(``lash_fade``: pale, low-contrast lashes), defocus or motion blur, optionally a veil toward a
-flat colour (``veil``: haze, flare and washed-out light), colour and exposure jitter, sensor
-noise and JPEG compression. All draws come from ``rng``; the optional steps draw nothing when
+(``lash_fade``: pale, low-contrast lashes), optionally glints along the lashes (``glint``: lashes
+lit from aside, brighter than the skin in places), defocus or motion blur, optionally a veil
+toward a flat colour (``veil``: haze, flare and washed-out light), optionally a smooth shading
+field (``shade``: light from another direction across the crop), colour and exposure jitter,
+sensor noise and JPEG compression. All draws come from ``rng``; the optional steps draw nothing when
 off, so the default augmentations stay as they were.
 """
 
@@ -76,6 +78,51 @@ def lash_fade(image, alpha, rng, *, most, p=0.4):
     return (image + a * (behind_lashes(image, alpha) - image)).astype(np.float32)
 
 
+def smooth_field(shape, rng, *, sigma):
+    """(h, w) float32 random field in [0, 1], smooth over ``sigma`` pixels (blurred uniform
+    noise, stretched to its own range)."""
+    f = cv2.GaussianBlur(rng.random(shape).astype(np.float32), (0, 0), sigma)
+    lo, hi = float(f.min()), float(f.max())
+    return ((f - lo) / max(hi - lo, 1e-6)).astype(np.float32)
+
+
+def lash_glint(image, alpha, rng, *, most, p=0.4):
+    """With probability ``p``, brighten stretches of the lashes (where a smooth random field is
+    high) toward a colour brighter than the skin behind them, by up to ``most`` of their matte:
+    hair lit from aside shows specular streaks, so a lash can be lighter than the skin in
+    places. The matte is unchanged: the network has to find lashes by shape, not darkness."""
+    if most <= 0 or rng.random() >= p:
+        return image
+    k = np.float32(rng.uniform(0, most))
+    lift = np.float32(rng.uniform(1.05, 1.6))
+    field = smooth_field(alpha.shape, rng, sigma=float(rng.uniform(2, 6)))
+    on = alpha > 0.01
+    if on.any():  # stretch it over the lash pixels, so that some stretch of lash glints fully
+        lo, hi = float(field[on].min()), float(field[on].max())
+        field = np.clip((field - lo) / max(hi - lo, 1e-6), 0, 1)
+    field = field ** np.float32(2.0)
+    target = np.clip(behind_lashes(image, alpha) * lift, 0, 1)
+    a = (k * alpha * field)[..., None]
+    return (image + a * (target - image)).astype(np.float32)
+
+
+def shading(image, rng, *, most, p=0.4):
+    """With probability ``p``, multiply the image by a smooth gain field (a linear ramp in a
+    random direction plus broad blobs) of up to ``most`` either way in log: light arriving
+    from another direction brightens one side of the crop and shades the other."""
+    if most <= 0 or rng.random() >= p:
+        return image
+    h, w = image.shape[:2]
+    ang = rng.uniform(0, 2 * np.pi)
+    y, x = np.mgrid[0:h, 0:w].astype(np.float32)
+    ramp = (np.cos(ang) * (x / max(w - 1, 1) - 0.5) + np.sin(ang) * (y / max(h - 1, 1) - 0.5)) * 2
+    blobs = 2 * smooth_field((h, w), rng, sigma=max(h, w) / 6) - 1
+    u = rng.uniform(0, 1)
+    field = u * ramp + (1 - u) * blobs  # in about [-1, 1]
+    gain = np.exp(np.float32(rng.uniform(0, np.log1p(most))) * field).astype(np.float32)
+    return np.clip(image * gain[..., None], 0, 1).astype(np.float32)
+
+
 def veil_toward_flat(image, rng, *, most, p=0.35):
     """With probability ``p``, blend the whole image toward a flat colour near its mean by up
     to ``most``: haze, lens flare and washed-out light lower every contrast at once."""
@@ -86,9 +133,9 @@ def veil_toward_flat(image, rng, *, most, p=0.35):
     return (image + h * (flat - image)).astype(np.float32)
 
 
-def photometric(image, rng, *, veil=0.0):
-    """Blur, an optional veil (``veil_toward_flat``), colour/exposure jitter, noise and JPEG on
-    an (h, w, 3) float sRGB image."""
+def photometric(image, rng, *, veil=0.0, shade=0.0):
+    """Blur, an optional veil (``veil_toward_flat``), optional shading (``shading``),
+    colour/exposure jitter, noise and JPEG on an (h, w, 3) float sRGB image."""
     img = image.astype(np.float32)
     u = rng.random()
     if u < 0.25:
@@ -97,6 +144,7 @@ def photometric(image, rng, *, veil=0.0):
         img = cv2.filter2D(img, -1, motion_kernel(rng.uniform(2, 6), rng.uniform(0, 180)),
                            borderType=cv2.BORDER_REFLECT)
     img = veil_toward_flat(img, rng, most=veil)
+    img = shading(img, rng, most=shade)
     gain = rng.uniform(0.88, 1.12, 3).astype(np.float32) * np.float32(rng.uniform(0.7, 1.3))
     img = np.clip(img * gain, 0, 1) ** np.float32(rng.uniform(0.8, 1.25))
     sigma = rng.uniform(0, 0.03)
@@ -110,11 +158,12 @@ def photometric(image, rng, *, veil=0.0):
     return np.ascontiguousarray(img, dtype=np.float32)
 
 
-def augment(sample, rng, *, size, veil=0.0, fade=0.0):
+def augment(sample, rng, *, size, veil=0.0, fade=0.0, glint=0.0, shade=0.0):
     img, a = geometry(sample["image"], sample["alpha"], rng, size=size)
     a = np.clip(a, 0, 1).astype(np.float32)
+    img = lash_glint(lash_fade(img, a, rng, most=fade), a, rng, most=glint)
     out = dict(sample)
-    out["image"], out["alpha"] = photometric(lash_fade(img, a, rng, most=fade), rng, veil=veil), a
+    out["image"], out["alpha"] = photometric(img, rng, veil=veil, shade=shade), a
     return out
 
 

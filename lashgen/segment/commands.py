@@ -24,7 +24,8 @@ def cmd_train_segmenter(args):
     s = TrainSettings(data=args.data, out=args.out, epochs=args.epochs, size=args.size, batch=args.batch,
                       lr=args.lr, device=args.device, seed=args.seed, limit=args.limit, max_minutes=args.max_minutes,
                       threads=args.threads, quiet=args.quiet, widths=args.widths, stem_depth=args.stem_depth,
-                      precision=args.precision, veil=args.veil, lash_fade=args.lash_fade)
+                      precision=args.precision, veil=args.veil, lash_fade=args.lash_fade,
+                      lash_glint=args.lash_glint, shade=args.shade)
     record, _ = train(s)
     print(f"wrote {args.out} ({record['parameters']} parameters, {record['train_samples']} training samples, "
           f"best held-out loss {record['best_held_out_loss']:.4f}, {record['minutes']:.1f} min)", file=sys.stderr)
@@ -131,6 +132,13 @@ def register(sub, eye_help):
     sp.add_argument("--lash-fade", type=float, default=0.0,
                     help="augment: blend the lashes of 40%% of the crops toward the skin behind them by up to "
                          "this much of their matte (pale, low-contrast lashes; default 0 = off)")
+    sp.add_argument("--lash-glint", type=float, default=0.0,
+                    help="augment: on 40%% of the crops, brighten stretches of the lashes toward a colour "
+                         "lighter than the skin by up to this much of their matte (lashes lit from aside; "
+                         "default 0 = off)")
+    sp.add_argument("--shade", type=float, default=0.0,
+                    help="augment: on 40%% of the crops, multiply by a smooth shading field of up to "
+                         "1 + this much either way (light from another direction; default 0 = off)")
     sp.set_defaults(func=cmd_train_segmenter)
 
     sp = sub.add_parser("segment", help="lash alpha of images or a capture's views with an ONNX segmenter "

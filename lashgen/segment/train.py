@@ -40,6 +40,8 @@ class TrainSettings:
     augment: bool = True
     veil: float = 0.0               # most blend of an image toward a flat colour (0 = off; augment.py)
     lash_fade: float = 0.0          # most blend of lash pixels toward the skin behind them (0 = off)
+    lash_glint: float = 0.0         # most blend of lash stretches toward brighter than the skin (0 = off)
+    shade: float = 0.0              # most log-gain of a smooth shading field across a crop (0 = off)
     device: str = "cpu"
     seed: int = 0
     threads: int = 0                # torch CPU threads (0 = torch's default)
@@ -57,6 +59,7 @@ class TrainSettings:
                   ("val_fraction", 0 < self.val_fraction < 0.5, "in (0, 0.5)"), ("limit", self.limit >= 0, ">= 0"),
                   ("max_minutes", self.max_minutes >= 0, ">= 0"), ("veil", 0 <= self.veil < 1, "in [0, 1)"),
                   ("lash_fade", 0 <= self.lash_fade <= 1, "in [0, 1]"),
+                  ("lash_glint", 0 <= self.lash_glint <= 1, "in [0, 1]"), ("shade", 0 <= self.shade <= 2, "in [0, 2]"),
                   ("widths", len(self.widths) == 5 and all(int(x) >= 1 for x in self.widths), "5 channel counts >= 1"),
                   ("stem_depth", 1 <= self.stem_depth <= 4, "in 1..4"), ("device", self.device in DEVICES,
                   f"one of {', '.join(DEVICES)}"), ("precision", self.precision in PRECISIONS,
@@ -256,7 +259,8 @@ def train(settings):
             idx = order[k * s.batch:(k + 1) * s.batch]
             brng = np.random.default_rng([s.seed, 2, epoch, k])
             if s.augment:
-                samples = [augment(items[i], brng, size=s.size, veil=s.veil, fade=s.lash_fade) for i in idx]
+                samples = [augment(items[i], brng, size=s.size, veil=s.veil, fade=s.lash_fade,
+                                   glint=s.lash_glint, shade=s.shade) for i in idx]
             else:
                 samples = [center_pad(items[i], multiple=STRIDE) for i in idx]
                 hh = min(b["alpha"].shape[0] for b in samples)

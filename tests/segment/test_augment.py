@@ -1,6 +1,7 @@
 import numpy as np
 
-from lashgen.segment.augment import augment, behind_lashes, lash_fade, veil_toward_flat
+from lashgen.segment.augment import (augment, behind_lashes, lash_fade, lash_glint, shading, smooth_field,
+                                     veil_toward_flat)
 
 
 def _lash_on_skin():
@@ -14,10 +15,14 @@ def _lash_on_skin():
 
 
 class _Always:
-    """An rng stand-in whose every draw is the top of its range (the strongest augmentation)."""
+    """An rng stand-in whose every draw is the top of its range (the strongest augmentation);
+    arrays of draws (noise fields) come from a seeded generator."""
 
-    def random(self):
-        return 0.0
+    def __init__(self):
+        self._noise = np.random.default_rng(0)
+
+    def random(self, size=None):
+        return 0.0 if size is None else self._noise.random(size)
 
     def uniform(self, lo, hi, size=None):
         return hi if size is None else np.full(size, hi)
@@ -45,21 +50,48 @@ def test_a_veil_lowers_every_contrast_toward_a_flat_colour():
     assert 0 <= veiled.min() and veiled.max() <= 1
 
 
+def test_a_smooth_field_spans_zero_to_one_and_is_smooth():
+    f = smooth_field((64, 64), np.random.default_rng(2), sigma=4)
+    assert f.min() == 0 and f.max() == 1
+    assert np.abs(np.diff(f, axis=1)).max() < 0.25       # no pixel-scale noise left
+
+
+def test_a_glint_lifts_stretches_of_a_lash_above_the_skin_and_keeps_the_rest():
+    image, alpha, skin = _lash_on_skin()
+    glinted = lash_glint(image, alpha, _Always(), most=1.0)
+    core = alpha == 1
+    lifted = (glinted - skin).mean(2)[core]
+    assert lifted.max() > 0.02                            # somewhere the lash is now lighter than the skin
+    assert (glinted <= image + 1e-6)[core].mean() < 0.9   # and it is not a uniform change
+    assert np.array_equal(glinted[alpha == 0], image[alpha == 0])
+
+
+def test_shading_brightens_one_part_of_the_crop_and_shades_another():
+    image, _, _ = _lash_on_skin()
+    shaded = shading(image, _Always(), most=0.5)
+    ratio = (shaded / image).mean(2)
+    assert ratio.max() > 1.1 and ratio.min() < 0.9
+    assert np.abs(np.diff(ratio, axis=1)).max() < 0.1     # a smooth field, not noise
+    assert 0 <= shaded.min() and shaded.max() <= 1
+
+
 def test_the_optional_steps_draw_nothing_when_off():
     image, alpha, _ = _lash_on_skin()
     rng = np.random.default_rng(1)
     state = rng.bit_generator.state
     assert lash_fade(image, alpha, rng, most=0.0) is image
     assert veil_toward_flat(image, rng, most=0.0) is image
+    assert lash_glint(image, alpha, rng, most=0.0) is image
+    assert shading(image, rng, most=0.0) is image
     assert rng.bit_generator.state == state     # so the default augmentations are as before
 
 
-def test_augmentation_with_veil_and_fade_keeps_shapes_ranges_and_the_matte():
+def test_augmentation_with_the_lighting_steps_keeps_shapes_ranges_and_the_matte():
     image, alpha, _ = _lash_on_skin()
     sample = {"image": image, "alpha": alpha}
     for k in range(6):
         plain = augment(sample, np.random.default_rng([4, k]), size=32)
-        a = augment(sample, np.random.default_rng([4, k]), size=32, veil=0.3, fade=0.5)
+        a = augment(sample, np.random.default_rng([4, k]), size=32, veil=0.3, fade=0.5, glint=0.7, shade=0.5)
         assert a["image"].shape == (32, 32, 3) and a["image"].dtype == np.float32
         assert 0 <= a["image"].min() and a["image"].max() <= 1
         assert np.array_equal(a["alpha"], plain["alpha"])  # the geometry is drawn first, the matte is kept
