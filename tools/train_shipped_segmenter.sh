@@ -35,8 +35,10 @@ if [[ $STAGE == data || $STAGE == all ]]; then
   # the same 24 people at synth's render defaults since (25 spp + 16 on the lash pixels)
   $PY -m lashgen synth --n 24 --out $D/heldout_studio640_new --seed 5000 --quiet $TRUTH
   $SYNTH --n 12 --out $D/heldout_light --seed 6000 --config $HERE/segmenter/heldout_lighting.json
-  # the same people and held-out lighting at synth's former default render settings (640x480, 30 spp)
-  $PY -m lashgen synth --n 12 --out $D/heldout_light640_default --spp 30 --lash-spp 0 --seed 6000 --workers 1 --quiet \
+  # 24 people (the first 12 are light's) under the held-out lighting at synth's former default
+  # render settings (640x480, 30 spp): 24 like the studio sets (it held only the first 12 before;
+  # a set of 12 people varies by several hundredths of IoU, docs/segmenter.md)
+  $PY -m lashgen synth --n 24 --out $D/heldout_light640_default --spp 30 --lash-spp 0 --seed 6000 --workers 1 --quiet \
       --config $HERE/segmenter/heldout_lighting.json
   $PY $HERE/segmenter/render_capture12_views.py --out $D/heldout_capture12_1024 --views cam00 cam06 \
       --width 1024 --height 768 --spp 8 --label-samples 64 --seed 7
