@@ -78,12 +78,14 @@ def lash_fade(image, alpha, rng, *, most, p=0.4):
     return (image + a * (behind_lashes(image, alpha) - image)).astype(np.float32)
 
 
-def smooth_field(shape, rng, *, sigma):
+def smooth_field(shape, rng, *, sigma, over=None):
     """(h, w) float32 random field in [0, 1], smooth over ``sigma`` pixels (blurred uniform
-    noise, stretched to its own range)."""
+    noise), stretched to its range over the pixels of the mask ``over`` (all pixels when None
+    or empty) and clipped to [0, 1] elsewhere."""
     f = cv2.GaussianBlur(rng.random(shape).astype(np.float32), (0, 0), sigma)
-    lo, hi = float(f.min()), float(f.max())
-    return ((f - lo) / max(hi - lo, 1e-6)).astype(np.float32)
+    ref = f[over] if over is not None and over.any() else f
+    lo, hi = float(ref.min()), float(ref.max())
+    return np.clip((f - lo) / max(hi - lo, 1e-6), 0, 1).astype(np.float32)
 
 
 def lash_glint(image, alpha, rng, *, most, p=0.4):
@@ -95,12 +97,8 @@ def lash_glint(image, alpha, rng, *, most, p=0.4):
         return image
     k = np.float32(rng.uniform(0, most))
     lift = np.float32(rng.uniform(1.05, 1.6))
-    field = smooth_field(alpha.shape, rng, sigma=float(rng.uniform(2, 6)))
-    on = alpha > 0.01
-    if on.any():  # stretch it over the lash pixels, so that some stretch of lash glints fully
-        lo, hi = float(field[on].min()), float(field[on].max())
-        field = np.clip((field - lo) / max(hi - lo, 1e-6), 0, 1)
-    field = field ** np.float32(2.0)
+    # stretched over the lash pixels, so that some stretch of lash glints fully
+    field = smooth_field(alpha.shape, rng, sigma=float(rng.uniform(2, 6)), over=alpha > 0.01) ** np.float32(2.0)
     target = np.clip(behind_lashes(image, alpha) * lift, 0, 1)
     a = (k * alpha * field)[..., None]
     return (image + a * (target - image)).astype(np.float32)
