@@ -232,12 +232,12 @@ def build_parser():
     sp.add_argument("--seed", type=seed_option, default=0, help="run seed: sample i depends only on (seed, i)")
     sp.add_argument("--width", type=count_option, help="image width (default 640)")
     sp.add_argument("--height", type=count_option, help="image height (default 480)")
-    sp.add_argument("--spp", type=count_option, help="samples per pixel (default 25, multijitter "
+    sp.add_argument("--spp", type=count_option, help="samples per pixel (default 16, multijitter "
                     "sampler: docs/performance.md)")
-    sp.add_argument("--lash-spp", type=int, help="more samples in each lash pixel (default 16, a square "
+    sp.add_argument("--lash-spp", type=int, help="more samples in each lash pixel (default 25, a square "
                     "number; 0: none)")
     sp.add_argument("--eye-spp", type=int, help="more samples in each pixel seen through the cornea or the "
-                    "tear film (default 0, a square number)")
+                    "tear film (default 25, a square number; 0: none)")
     sp.add_argument("--workers", type=count_option, help="render workers (local default: one per core, as memory "
                     "allows at 1.5 GiB each, each with cores / workers threads; ray default: as many as the "
                     "cluster's CPUs / --cpus-per-worker allow)")

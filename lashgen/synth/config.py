@@ -56,20 +56,22 @@ SAMPLERS = ("independent", "stratified", "multijitter", "orthogonal", "ldsampler
 LIGHT_KINDS = ("rig", "environment", "window", "ring")
 LIGHT_SAMPLING = ("uniform", "power")  # lashgen.render.scene.LIGHT_SAMPLING
 DENOISE_MODES = ("off", "color", "guided")  # lashgen.render.denoise.DENOISE_MODES
-# The render defaults, multijitter at 25 spp with power light sampling, paths of at most 6
-# bounces and no Russian roulette, and 16 more samples in the lash pixels (matte > 0.05;
-# lashgen.render.extra_samples), were chosen by equal-quality measurement (docs/performance.md,
-# "Equal-quality throughput" at 320x240 over 16 samples, and "More samples where the noise is"
-# at the defaults' 640x480 over 8 samples, RMSE against 1024-spp references): against the
-# former independent 64 spp with uniform light sampling, depth 8 and roulette from depth 5,
-# pooled RMSE 0.94x over the image and 0.94x over the lash pixels at 640x480 (30 spp without
-# the lash samples: 0.86x and 1.02x, the lashes noisier, since at 640x480 a lash is about a
-# pixel wide). Roulette adds more noise on the lash pixels (paths through several hairs) than
-# it saves; depth 6 loses nothing measurable. The denoiser (image.denoise) lowers the RMSE
-# further at 16 spp but keeps only half of the lashes' fine detail, so it stays off by default.
-SPP_DEFAULT = 25
-LASH_SPP_DEFAULT = 16
-EYE_SPP_DEFAULT = 0
+# The render defaults, multijitter at 16 spp with power light sampling, paths of at most 6
+# bounces and no Russian roulette, 25 more samples in the lash pixels (matte > 0.05) and 25
+# more in the pixels seen through the cornea or the tear film (lashgen.render.extra_samples),
+# were chosen by equal-quality measurement (docs/performance.md, "Equal-quality throughput"
+# and its sections, RMSE against 1024-spp references at the defaults' 640x480 over 8
+# samples): against the former independent 64 spp with uniform light sampling, depth 8 and
+# roulette from depth 5, pooled RMSE 0.97x over the image and 0.96x over the lash pixels.
+# Most of the image's noise is in the few pixels seen through the eye's refraction and the
+# lash pixels (a lash is about a pixel wide at 640x480), so they get 41 samples and the skin
+# 16: 1.20x faster path tracing than 25 everywhere plus 16 on the lashes (0.94x / 0.94x).
+# Roulette adds more noise on the lash pixels (paths through several hairs) than it saves;
+# depth 6 loses nothing measurable, depth 5 adds noise. The denoiser (image.denoise) lowers
+# the RMSE further at 16 spp but keeps only half of the lashes' fine detail, so it stays off.
+SPP_DEFAULT = 16
+LASH_SPP_DEFAULT = 25
+EYE_SPP_DEFAULT = 25
 MAX_DEPTH_DEFAULT = 6
 # key -> (default, (min allowed, max allowed), unit / meaning). A list default is a range.
 SPEC = {

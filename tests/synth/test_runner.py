@@ -292,7 +292,7 @@ def test_a_dataset_from_before_the_extra_samples_resumes_with_its_settings(tmp_p
     for key in ("lash_spp", "lash_threshold", "eye_spp"):
         del before["image"][key]
     (tmp_path / runner.RUN_FILE).write_text(json.dumps({"version": 2, "n": 4, "seed": 0, "config": before}))
-    same = validate({"image": {"spp": 30, "lash_spp": 0}})
+    same = validate({"image": {"spp": 30, "lash_spp": 0, "eye_spp": 0}})
     runner._check_run_file(tmp_path, {"version": 2, "n": 4, "seed": 0, "config": same})
-    with pytest.raises(LashgenError, match=r"other settings \(image.lash_spp, image.spp differ\)"):
+    with pytest.raises(LashgenError, match=r"other settings \(image.eye_spp, image.lash_spp, image.spp differ\)"):
         runner._check_run_file(tmp_path, {"version": 2, "n": 4, "seed": 0, "config": validate({})})
