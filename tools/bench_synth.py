@@ -566,7 +566,7 @@ def settings(args):
         # its defaults, and does not know lash_spp)
         former.write_text(json.dumps(FORMER_SETTINGS if args.former_code else
                                      {"image": {**FORMER_SETTINGS["image"], "max_depth": 8, "rr_depth": 5,
-                                                "lash_spp": 0}}))
+                                                "lash_spp": 0, "eye_spp": 0}}))
         changed = Path(tmp) / "today.json"
         changed.write_text(args.config or "{}")
         third = Path(tmp) / "also.json"

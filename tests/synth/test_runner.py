@@ -296,3 +296,16 @@ def test_a_dataset_from_before_the_extra_samples_resumes_with_its_settings(tmp_p
     runner._check_run_file(tmp_path, {"version": 2, "n": 4, "seed": 0, "config": same})
     with pytest.raises(LashgenError, match=r"other settings \(image.eye_spp, image.lash_spp, image.spp differ\)"):
         runner._check_run_file(tmp_path, {"version": 2, "n": 4, "seed": 0, "config": validate({})})
+
+
+def test_a_dataset_from_the_defaults_before_resumes_with_them_given(tmp_path):
+    """A dataset begun at the defaults before (25 spp, 16 on the lashes, none on the eye)
+    resumes with those options given and is refused, naming them, at today's defaults."""
+    from lashgen.errors import LashgenError
+    from lashgen.synth.config import validate
+
+    before = validate({"image": {"spp": 25, "lash_spp": 16, "eye_spp": 0}})
+    (tmp_path / runner.RUN_FILE).write_text(json.dumps({"version": 2, "n": 4, "seed": 0, "config": before}))
+    runner._check_run_file(tmp_path, {"version": 2, "n": 4, "seed": 0, "config": before})
+    with pytest.raises(LashgenError, match=r"other settings \(image.eye_spp, image.lash_spp, image.spp differ\)"):
+        runner._check_run_file(tmp_path, {"version": 2, "n": 4, "seed": 0, "config": validate({})})
