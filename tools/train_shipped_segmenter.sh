@@ -12,7 +12,7 @@ PY=${PYTHON:-python}
 SYNTH="$PY -m lashgen synth --width 256 --height 192 --spp 8 --lash-spp 0 --eye-spp 0 --workers 1 --quiet"
 HERE=$(cd "$(dirname "$0")" && pwd)
 # the held-out sets (data stage), scored by the curve and eval stages
-HELD="$D/heldout_studio320 $D/heldout_studio640 $D/heldout_studio640_default $D/heldout_studio640_new $D/heldout_light $D/heldout_light640_default $D/heldout_capture12_1024 $D/heldout_capture12_2048"
+HELD="$D/heldout_studio320 $D/heldout_studio640 $D/heldout_studio640_default $D/heldout_studio640_new $D/heldout_studio640_now $D/heldout_light $D/heldout_light640_default $D/heldout_light640_now $D/heldout_capture12_1024 $D/heldout_capture12_2048"
 
 if [[ $STAGE == data || $STAGE == all ]]; then
   # training data: 120 studio samples (default camera ranges, fov 11-15.5 deg) and 80 close-ups
@@ -34,11 +34,15 @@ if [[ $STAGE == data || $STAGE == all ]]; then
       --quiet $TRUTH
   # the same 24 people at the render defaults of a later stop (25 spp + 16 on the lash pixels)
   $PY -m lashgen synth --n 24 --out $D/heldout_studio640_new --spp 25 --lash-spp 16 --eye-spp 0 --seed 5000 --quiet $TRUTH
+  # and at the render defaults of the stop after (16 spp + 25 on the lash pixels + 25 on the eye's refraction)
+  $PY -m lashgen synth --n 24 --out $D/heldout_studio640_now --spp 16 --lash-spp 25 --eye-spp 25 --seed 5000 --quiet $TRUTH
   $SYNTH --n 12 --out $D/heldout_light --seed 6000 --config $HERE/segmenter/heldout_lighting.json
   # 24 people (the first 12 are light's) under the held-out lighting at synth's former default
   # render settings (640x480, 30 spp): 24 like the studio sets (it held only the first 12 before;
   # a set of 12 people varies by several hundredths of IoU, docs/segmenter.md)
   $PY -m lashgen synth --n 24 --out $D/heldout_light640_default --spp 30 --lash-spp 0 --eye-spp 0 --seed 6000 --workers 1 --quiet \
+      --config $HERE/segmenter/heldout_lighting.json
+  $PY -m lashgen synth --n 24 --out $D/heldout_light640_now --spp 16 --lash-spp 25 --eye-spp 25 --seed 6000 --quiet \
       --config $HERE/segmenter/heldout_lighting.json
   $PY $HERE/segmenter/render_capture12_views.py --out $D/heldout_capture12_1024 --views cam00 cam06 \
       --width 1024 --height 768 --spp 8 --label-samples 64 --seed 7
