@@ -65,7 +65,8 @@ DENOISE_MODES = ("off", "color", "guided")  # lashgen.render.denoise.DENOISE_MOD
 # roulette from depth 5, pooled RMSE 0.97x over the image and 0.96x over the lash pixels.
 # Most of the image's noise is in the few pixels seen through the eye's refraction and the
 # lash pixels (a lash is about a pixel wide at 640x480), so they get 41 samples and the skin
-# 16: 1.20x faster path tracing than 25 everywhere plus 16 on the lashes (0.94x / 0.94x).
+# 16: path tracing 1.20x as fast as the defaults before, 25 everywhere plus 16 on the lashes
+# (pooled RMSE 0.94x / 0.94x the former's, more margin at more cost).
 # Roulette adds more noise on the lash pixels (paths through several hairs) than it saves;
 # depth 6 loses nothing measurable, depth 5 adds noise. The denoiser (image.denoise) lowers
 # the RMSE further at 16 spp but keeps only half of the lashes' fine detail, so it stays off.
