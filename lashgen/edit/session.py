@@ -220,16 +220,18 @@ class EditSession:
             raise EditError(str(e), "params") from None
         self._apply(self._with(params=params))
 
-    def transfer(self, eye):
-        """Put the lash set on another eye region (an eye file path, a Morphology, or None
-        for the default eye). The lashes keep their (u, v) and every other parameter."""
+    def transfer(self, eye, *, source=None):
+        """Put the lash set on another eye region (an EyeRegion, an eye file path, a
+        Morphology, or None for the default eye); ``source`` names it on the page. The
+        lashes keep their (u, v) and every other parameter."""
         try:
             region = load_eye(eye)
         except LashgenError as e:
             raise EditError(str(e), "eye") from None
         except (OSError, ValueError) as e:
             raise EditError(f"{eye}: cannot load eye region ({e})", "eye") from None
-        source = "default" if eye is None else ("morphology" if isinstance(eye, Morphology) else str(eye))
+        if source is None:
+            source = "default" if eye is None else ("morphology" if isinstance(eye, Morphology) else str(eye))
         self._apply(self._with(eye=region, morphology=region.morphology, eye_source=source))
 
     # -- what the page shows -------------------------------------------------------------

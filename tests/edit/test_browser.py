@@ -47,7 +47,8 @@ def page(browser, server):
 
 
 def geometry(server, lid="upper"):
-    with urllib.request.urlopen(server.url + "api/geometry", timeout=10) as r:
+    req = urllib.request.Request(server.base_url + "api/geometry", headers={"X-Lashgen-Token": server.token})
+    with urllib.request.urlopen(req, timeout=10) as r:
         g = json.loads(r.read())["lids"][lid]
     return from_b64(g["points"], "<f4").reshape(g["count"], SAMPLES, 3)
 

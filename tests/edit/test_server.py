@@ -9,9 +9,16 @@ from lashgen.edit.session import SAMPLES, from_b64
 from lashgen.model import read_strands
 
 
-def call(server, path, body=None, *, raw=None, headers=None):
+def call(server, path, body=None, *, raw=None, headers=None, token=True):
+    """An HTTP request as the editor's page makes it (its token, JSON bodies); ``headers``
+    override, a None value drops one."""
     data = raw if raw is not None else (None if body is None else json.dumps(body).encode())
-    req = urllib.request.Request(server.url.rstrip("/") + path, data=data, headers=headers or {},
+    base = {"X-Lashgen-Token": server.token} if token else {}
+    if data is not None:
+        base["Content-Type"] = "application/json"
+    base.update(headers or {})
+    base = {k: v for k, v in base.items() if v is not None}
+    req = urllib.request.Request(server.base_url.rstrip("/") + path, data=data, headers=base,
                                  method="GET" if data is None else "POST")
     try:
         with urllib.request.urlopen(req, timeout=20) as r:
@@ -26,14 +33,14 @@ def call_json(server, path, body=None, **kw):
 
 
 def test_the_page_and_its_scripts_are_served_from_the_package(editor_server):
-    status, html, headers = call(editor_server, "/")
+    status, html, headers = call(editor_server, f"/?token={editor_server.token}", token=False)
     assert status == 200 and b"editor.js" in html and headers["Content-Type"].startswith("text/html")
     for path in ("/static/editor.js", "/static/editor.css", "/static/vendor/three.module.js",
                  "/static/vendor/three.core.js", "/static/vendor/OrbitControls.js", "/static/vendor/LICENSE"):
         status, body, _ = call(editor_server, path)
         assert status == 200 and body, path
     # nothing is fetched from elsewhere: no absolute URL but the SVG namespace
-    for path in ("/", "/static/editor.js", "/static/editor.css"):
+    for path in ("/static/editor.js", "/static/editor.css", "/static/index.html"):
         text = call(editor_server, path)[1].replace(b"http://www.w3.org/2000/svg", b"")
         assert b"http://" not in text and b"https://" not in text, path
     assert call(editor_server, "/static/../session.py")[0] == 404
@@ -65,13 +72,11 @@ def test_saving_then_loading_gives_the_same_file(editor_server):
     assert "attachment" in headers["Content-Disposition"]
     data = json.loads(saved)
     data["lower"]["roll"]["mean"] = [1.0] * 6
-    status, out = call_json(editor_server, "/api/params", raw=json.dumps(data).encode(),
-                            headers={"X-Filename": "edited.json"})
+    status, out = call_json(editor_server, "/api/params", {"name": "edited.json", "text": json.dumps(data)})
     assert status == 200 and out["state"]["params"] == data
     assert json.loads(call(editor_server, "/api/params")[1]) == data
     bad = dict(data, version=2)
-    status, out = call_json(editor_server, "/api/params", raw=json.dumps(bad).encode(),
-                            headers={"X-Filename": "edited.json"})
+    status, out = call_json(editor_server, "/api/params", {"name": "edited.json", "text": json.dumps(bad)})
     assert status == 400 and out["error"].startswith("edited.json: version")
 
 

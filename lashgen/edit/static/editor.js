@@ -40,8 +40,16 @@ function message(text, isError = false) {
 const queue = [];
 let busy = false;
 
-function send(path, body, { key = null, headers = {}, raw = false } = {}) {
-  const item = { path, body, key, headers, raw, t0: performance.now() };
+function toBase64(buffer) {
+  const bytes = new Uint8Array(buffer);
+  let text = '';
+  for (let i = 0; i < bytes.length; i += 0x8000) text += String.fromCharCode(...bytes.subarray(i, i + 0x8000));
+  return btoa(text);
+}
+
+// every request carries the run's token as a same-site cookie, set when the page was opened
+function send(path, body, { key = null } = {}) {
+  const item = { path, body, key, t0: performance.now() };
   const last = queue[queue.length - 1];
   if (key !== null && last && last.key === key) queue[queue.length - 1] = item;
   else queue.push(item);
@@ -55,8 +63,8 @@ async function pump() {
     const item = queue.shift();
     try {
       const res = await fetch(item.path, {
-        method: 'POST', headers: { 'Content-Type': 'application/json', ...item.headers },
-        body: item.raw ? item.body : JSON.stringify(item.body ?? {}),
+        method: 'POST', headers: { 'Content-Type': 'application/json' },
+        body: JSON.stringify(item.body ?? {}),
       });
       const data = await res.json();
       const t1 = performance.now();
@@ -347,9 +355,15 @@ function buildSide() {
     send('/api/seed', { seed: text !== '' && Number.isInteger(n) ? n : text });
   });
   $('#resample').addEventListener('click', () => send('/api/resample', {}));
-  $('#transfer').addEventListener('click', () => {
-    const path = $('#eye-path').value.trim();
-    send('/api/transfer', { eye: path || null });
+  $('#transfer').addEventListener('click', async () => {
+    // the server opens no path a page names: the chosen files' contents go up instead
+    const chosen = Array.from($('#eye-files').files);
+    if (!chosen.length) { send('/api/transfer', { eye: null }); return; }
+    const files = await Promise.all(chosen.map(async (file) => (file.name.toLowerCase().endsWith('.json')
+      ? { name: file.name, text: await file.text() }
+      : { name: file.name, base64: toBase64(await file.arrayBuffer()) })));
+    $('#eye-files').value = '';
+    send('/api/transfer', { files });
   });
   $('#undo').addEventListener('click', () => send('/api/undo', {}));
   $('#redo').addEventListener('click', () => send('/api/redo', {}));
@@ -365,7 +379,7 @@ function buildSide() {
     if (!file) return;
     const text = await file.text();
     ev.target.value = '';
-    send('/api/params', text, { raw: true, headers: { 'X-Filename': file.name } });
+    send('/api/params', { name: file.name, text });
   });
   $('#export-format').addEventListener('change', () => {
     const f = $('#export-format').value;
