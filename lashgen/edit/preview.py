@@ -23,6 +23,7 @@ PASSES = (1, 3, 12, 48, 64)  # samples per pixel of each pass; the image after a
 CHUNK_SPP = 2  # a pass renders in chunks of at most this many spp, looking for newer jobs between them
 DEFAULT_SIZE = (320, 240)
 MAX_DEPTH = 6
+MAX_RESTARTS_A_MINUTE = 3  # a worker that dies more often than this (a crash on every job) is not restarted
 STOP = "stop"
 
 
@@ -76,14 +77,18 @@ def _chunks(spp):
 
 
 def _latest(jobs, job=None):
-    """The newest job in the queue (or ``job`` when the queue is empty); STOP wins."""
+    """The newest job in the queue (or ``job`` when the queue is empty); STOP wins. A dropped
+    job's eye region goes on with the newer job of the same eye (the server sends each eye once)."""
     while True:
         try:
-            job = jobs.get_nowait()
+            newer = jobs.get_nowait()
         except queue.Empty:
             return job
-        if job == STOP:
+        if newer == STOP:
             return STOP
+        if job is not None and newer["eye"] is None and job["eye"] is not None and job["eye_key"] == newer["eye_key"]:
+            newer["eye"] = job["eye"]
+        job = newer
 
 
 def _worker(jobs, results, size, rig_name, variant):  # runs in the worker process
@@ -151,33 +156,66 @@ class PreviewRenderer:
     """
 
     def __init__(self, *, size=DEFAULT_SIZE, rig="studio", variant=None):
-        ctx = mp.get_context("spawn")
-        self.jobs, self.results = ctx.Queue(), ctx.Queue()
-        self.process = ctx.Process(target=_worker, args=(self.jobs, self.results, tuple(size), rig, variant),
-                                   daemon=True, name="lashgen-preview")
-        self.process.start()
         self.size = tuple(size)
+        self._args = (tuple(size), rig, variant)
         self.cond = threading.Condition()
         self.latest = None  # {"version", "spp", "png", "seconds"}
         self.error = None  # (version, message)
         self.status = "starting"
-        self._sent_eye = None
+        self.restarts = 0
+        self._deaths = []  # times the worker was found dead, for the restart limit
         self._closed = False
+        self._last_job = None
+        self._start_worker()
         self._reader = threading.Thread(target=self._read, daemon=True, name="lashgen-preview-results")
         self._reader.start()
 
+    def _start_worker(self):
+        """A fresh worker process with fresh queues (a killed worker may leave its queues broken)."""
+        ctx = mp.get_context("spawn")
+        self.jobs, self.results = ctx.Queue(), ctx.Queue()
+        self.process = ctx.Process(target=_worker, args=(self.jobs, self.results, *self._args),
+                                   daemon=True, name="lashgen-preview")
+        self.process.start()
+        self._sent_eye = None  # the new worker has no eye yet
+
+    def _restart(self):
+        """Replace a worker that died (killed, or out of memory) and hand it the newest job."""
+        old = self.process
+        old.join(timeout=1)
+        for q in (self.jobs, self.results):
+            q.cancel_join_thread()
+            q.close()
+        self.restarts += 1
+        self.status = "restarting"
+        self._start_worker()
+        if self._last_job is not None:
+            self.submit(*self._last_job)
+
     def _read(self):
         while not self._closed:
+            results = self.results
             try:
-                msg = self.results.get(timeout=0.5)
+                msg = results.get(timeout=0.5)
             except queue.Empty:
-                if not self.process.is_alive() and self.status != "failed":
+                # a worker that said it cannot start is not restarted: it would fail the same way
+                if not self.process.is_alive() and not self._closed and self.status != "failed":
                     with self.cond:
-                        self.status, self.error = "failed", (-1, "preview renderer stopped")
+                        now = time.time()
+                        self._deaths = [t for t in self._deaths if now - t < 60.0] + [now]
+                        if len(self._deaths) > MAX_RESTARTS_A_MINUTE:
+                            self.status = "failed"
+                            self.error = (-1, f"preview renderer stopped {len(self._deaths)} times in a minute")
+                        else:
+                            self._restart()
+                            self.error = None
                         self.cond.notify_all()
                 continue
-            except (EOFError, OSError):
-                return
+            except (EOFError, OSError, ValueError):
+                if self._closed:
+                    return
+                time.sleep(0.1)  # the queue was replaced under us by a restart
+                continue
             with self.cond:
                 if msg[0] == "ready":
                     self.status = "ready"
@@ -195,10 +233,12 @@ class PreviewRenderer:
     def submit(self, version, params, seed, eye_key, eye):
         """Ask for a preview of this state; ``params`` is a parameter-file dict. The eye
         region is sent only when its key changed."""
-        job = {"version": int(version), "params": params, "seed": int(seed), "eye_key": eye_key,
-               "eye": None if eye_key == self._sent_eye else eye, "submitted": time.time()}
-        self._sent_eye = eye_key
-        self.jobs.put(job)
+        with self.cond:  # not while a restart swaps the queues
+            self._last_job = (version, params, seed, eye_key, eye)
+            job = {"version": int(version), "params": params, "seed": int(seed), "eye_key": eye_key,
+                   "eye": None if eye_key == self._sent_eye else eye, "submitted": time.time()}
+            self._sent_eye = eye_key
+            self.jobs.put(job)
 
     def wait(self, version, spp=0, *, timeout=10.0):
         """The newest image once it is of a newer version, or of ``version`` with more than

@@ -55,6 +55,7 @@ TOKEN_HEADER = "X-Lashgen-Token"
 LOOPBACK_NAMES = ("127.0.0.1", "localhost", "[::1]")
 WILDCARD_HOSTS = ("0.0.0.0", "::", "")
 MAX_GESTURE = 100  # characters of a gesture id
+MAX_ERROR = 300  # characters of an error line
 # the fields each POST endpoint takes; any other is refused
 POST_FIELDS = {"/api/edit": {"lid", "name", "kind", "index", "value", "values", "gesture"},
                "/api/morphology": {"changes", "gesture"}, "/api/seed": {"seed"}, "/api/resample": set(),
@@ -150,7 +151,10 @@ class EditorHandler(BaseHTTPRequestHandler):
         self._send(status, json.dumps(obj, separators=(",", ":")).encode(), "application/json", headers)
 
     def _error(self, message, field="", status=HTTPStatus.BAD_REQUEST):
-        self._json({"error": str(message), "field": field}, status)
+        line = " ".join(str(message).split())
+        if len(line) > MAX_ERROR:  # a huge value echoed back: keep the start and the allowed range at the end
+            line = f"{line[:MAX_ERROR - 120]} ... {line[-100:]}"
+        self._json({"error": line, "field": str(field)[:100]}, status)
 
     def _internal_error(self, e):
         """One line in the log and to the client; the server goes on serving."""

@@ -139,3 +139,42 @@ def test_save_then_load_gives_the_same_file(page, tmp_path):
     d.value.save_as(second)
     assert first.read_bytes() == second.read_bytes()
     assert json.loads(first.read_text())["version"] == 1
+
+
+def test_closing_the_page_and_reopening_it_resumes_the_session(browser, server):
+    context = browser.new_context()
+    page = context.new_page()
+    page.goto(server.url)
+    page.wait_for_function("window.lashEditor && window.lashEditor.ready", timeout=20000)
+    page.click("#resample")
+    page.wait_for_function("window.lashEditor.state.version >= 1", timeout=10000)
+    state = page.evaluate("window.lashEditor.state")
+    page.close()
+    # the same browser, the address without its token: the page's cookie carries it
+    page = context.new_page()
+    page.goto(server.base_url)
+    page.wait_for_function("window.lashEditor && window.lashEditor.ready", timeout=20000)
+    again = page.evaluate("window.lashEditor.state")
+    assert again["version"] == state["version"] and again["seed"] == state["seed"] == 1
+    assert again["counts"] == state["counts"] and page.evaluate("window.lashEditor.state.can_undo")
+    context.close()
+    # another browser profile without the token is refused
+    other = browser.new_context()
+    response = other.new_page().goto(server.base_url)
+    assert response.status == 403 and "token" in response.text()
+    other.close()
+
+
+def test_an_eye_file_chosen_on_the_page_is_uploaded_and_transferred(page, tmp_path):
+    from lashgen.eye import Morphology
+
+    eye = tmp_path / "narrow.json"
+    eye.write_text(json.dumps(Morphology(fissure_width=26.0).to_dict()))
+    v0 = version(page)
+    page.set_input_files("#eye-files", str(eye))
+    page.click("#transfer")
+    page.wait_for_function(f"window.lashEditor.state.version >= {v0 + 1}", timeout=20000)
+    state = page.evaluate("window.lashEditor.state")
+    assert state["morphology"]["fissure_width"] == 26.0 and "narrow.json" in state["eye_source"]
+    assert "narrow.json" in page.text_content("#eye-source")
+    assert page.problems == []
