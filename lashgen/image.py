@@ -132,9 +132,17 @@ MAX_PHOTO_PIXELS = 150_000_000  # 150 MP: above any camera's photo, below Pillow
 
 
 def read_photo(path, *, max_pixels=MAX_PHOTO_PIXELS):
-    """(h, w, 3) uint8 sRGB of a photo file: JPEG, PNG, TIFF, WebP or BMP, 8 or 16 bits, grey,
-    palette, RGBA or CMYK, turned upright by its EXIF orientation. A missing, empty, truncated,
-    over-large or non-image file is a one-line LashgenError naming the file and the problem."""
+    """(h, w, 3) uint8 sRGB of a photo file (see read_image); 16 bits are rounded to 8."""
+    return _rgb8(read_image(path, what="photo", max_pixels=max_pixels))
+
+
+def read_image(path, *, what="photo", max_pixels=MAX_PHOTO_PIXELS):
+    """The pixels of an image file at their own depth: (h, w) grey or (h, w, 3) RGB, uint8 or
+    uint16, turned upright by its EXIF orientation. JPEG, PNG, TIFF, WebP or BMP; grey, palette,
+    RGBA and CMYK become grey or RGB (alpha dropped). A missing, empty, truncated, over-large or
+    non-image file is a one-line LashgenError naming the file (as ``what``) and the problem.
+    Pillow checks the file and decodes it; a PNG or TIFF of 16-bit colour is decoded by OpenCV,
+    which keeps the 16 bits that Pillow reduces to 8."""
     import warnings
 
     from PIL import Image, ImageOps, UnidentifiedImageError
@@ -143,29 +151,30 @@ def read_photo(path, *, max_pixels=MAX_PHOTO_PIXELS):
 
     path = Path(path)
     if path.is_dir():
-        raise LashgenError(f"{path}: is a folder, not a photo")
+        raise LashgenError(f"{path}: is a folder, not a {what}")
     try:
         size = path.stat().st_size
     except FileNotFoundError:
-        raise LashgenError(f"{path}: photo not found") from None
+        raise LashgenError(f"{path}: {what} not found") from None
     if size == 0:
-        raise LashgenError(f"{path}: empty file (0 bytes), not a photo")
+        raise LashgenError(f"{path}: empty file (0 bytes), not a {what}")
     try:
         with warnings.catch_warnings(), Image.open(path) as im:
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)  # the limit is ours
             w, h = im.size
             if w * h > max_pixels:
                 raise LashgenError(f"{path}: {w}x{h} is {w * h / 1e6:.0f} MP, more than the {max_pixels / 1e6:.0f} MP "
-                                   "a photo may have")
+                                   f"a {what} may have")
             if w == 0 or h == 0:
                 raise LashgenError(f"{path}: a {w}x{h} image has no pixels")
             im.load()
-            im = ImageOps.exif_transpose(im)
-            a = _photo_rgb8(im)
+            a = _opencv_pixels(path, im) if im.format in ("PNG", "TIFF") and im.mode in ("RGB", "RGBA") else None
+            if a is None:
+                a = _pillow_pixels(ImageOps.exif_transpose(im))
     except LashgenError:
         raise
     except Image.DecompressionBombError:
-        raise LashgenError(f"{path}: more than the {max_pixels / 1e6:.0f} MP a photo may have") from None
+        raise LashgenError(f"{path}: more than the {max_pixels / 1e6:.0f} MP a {what} may have") from None
     except UnidentifiedImageError:
         raise LashgenError(f"{path}: not an image file (JPEG, PNG, TIFF, WebP or BMP)") from None
     except (OSError, SyntaxError, ValueError) as e:  # Pillow's truncated and damaged files
@@ -174,16 +183,41 @@ def read_photo(path, *, max_pixels=MAX_PHOTO_PIXELS):
     return a
 
 
-def _photo_rgb8(im):
-    """uint8 RGB of an opened Pillow image of any mode; 16-bit and 32-bit modes scaled to 8 bits."""
+def _opencv_pixels(path, im):
+    """RGB of a PNG or TIFF at full depth (8 or 16 bits) through OpenCV, upright by the EXIF
+    orientation that Pillow read; None when OpenCV cannot decode it."""
+    a = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if a is None or a.ndim != 3 or a.dtype not in (np.uint8, np.uint16):
+        return None
+    return np.ascontiguousarray(orient(a[..., 2::-1], im.getexif().get(0x0112, 1)))
+
+
+def orient(a, orientation):
+    """An image array turned upright by its EXIF orientation (1-8), as Pillow's exif_transpose."""
+    turns = {2: lambda x: x[:, ::-1], 3: lambda x: x[::-1, ::-1], 4: lambda x: x[::-1],
+             5: lambda x: x.swapaxes(0, 1), 6: lambda x: np.rot90(x, -1), 7: lambda x: np.rot90(x, 1)[::-1],
+             8: lambda x: np.rot90(x, 1)}
+    return turns.get(orientation, lambda x: x)(a)
+
+
+def _pillow_pixels(im):
+    """uint8 or uint16, grey or RGB, of an opened Pillow image of any mode."""
     if im.mode in ("I;16", "I;16B", "I;16L", "I"):
-        a = np.asarray(im, np.float64)
-        top = 65535.0 if im.mode.startswith("I;16") or a.max() > 255 else 255.0
-        g = np.round(np.clip(a / top, 0, 1) * 255).astype(np.uint8)
-        return np.ascontiguousarray(np.repeat(g[..., None], 3, axis=2))
+        a = np.asarray(im, np.int64)
+        if im.mode == "I" and a.max() <= 255:
+            return np.clip(a, 0, 255).astype(np.uint8)
+        return np.clip(a, 0, 65535).astype(np.uint16)
     if im.mode == "F":
-        g = np.round(np.clip(np.asarray(im, np.float32), 0, 1) * 255).astype(np.uint8)
-        return np.ascontiguousarray(np.repeat(g[..., None], 3, axis=2))
-    if im.mode in ("RGBA", "LA", "PA") or (im.mode == "P" and "transparency" in im.info):
-        im = im.convert("RGBA").convert("RGB")
+        return np.round(np.clip(np.asarray(im, np.float32), 0, 1) * 65535).astype(np.uint16)
+    if im.mode in ("L", "1", "LA"):
+        return np.ascontiguousarray(np.asarray(im.convert("L"), np.uint8))
+    if im.mode in ("RGBA", "PA") or (im.mode == "P" and "transparency" in im.info):
+        im = im.convert("RGBA")
     return np.ascontiguousarray(np.asarray(im.convert("RGB"), np.uint8))
+
+
+def _rgb8(a):
+    """(h, w, 3) uint8 of read_image's grey or RGB, 8 or 16 bits."""
+    if a.dtype == np.uint16:
+        a = np.round(a / 257.0).astype(np.uint8)
+    return np.ascontiguousarray(np.repeat(a[..., None], 3, axis=2) if a.ndim == 2 else a)

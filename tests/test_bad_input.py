@@ -184,7 +184,7 @@ CASES = {
                               ["fit-appearance", "{d}", "--out", "{d}/f.json"], 2, r"views\[0\]: to_world: must be a 4x4 matrix of numbers, found a string"),
     "capture unreadable image": ({"capture.json": _capture([{"name": "a", "width": 10, "height": 10, "fov": 30,
                                                              "to_world": EYE4, "image": "x.png"}]), "x.png": b"no png"},
-                                 ["fit-appearance", "{d}", "--out", "{d}/f.json"], 2, r"x\.png: cannot read image"),
+                                 ["fit-appearance", "{d}", "--out", "{d}/f.json"], 2, r"x\.png: not an image file"),
     "capture image a number": ({"capture.json": _capture([{"name": "a", "width": 10, "height": 10, "fov": 30,
                                                            "to_world": EYE4, "image": 5}])},
                                ["fit-appearance", "{d}", "--out", "{d}/f.json"], 2,

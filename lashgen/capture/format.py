@@ -252,37 +252,38 @@ class Capture:
     def truth_matte(self, view):
         """The label pass's alpha matte of a synthetic capture's view, (h, w) float in
         [0, 1], or None when the capture has none."""
-        from lashgen.image import read_png
+        from lashgen.image import read_image
 
         if not view.truth_matte_file or not self.path(view.truth_matte_file).exists():
             return None
-        a = read_png(self.path(view.truth_matte_file))
-        return _checked_size(a.astype(np.float32) / 65535.0, view.camera, self.path(view.truth_matte_file))
+        a = read_image(self.path(view.truth_matte_file), what="truth matte")
+        a = a[..., 0] if a.ndim == 3 else a
+        return _checked_size(a.astype(np.float32) / np.iinfo(a.dtype).max, view.camera,
+                             self.path(view.truth_matte_file))
 
 
 def _read_linear(path):
     from lashgen.image import read_exr
 
+    if Path(path).is_file() and Path(path).stat().st_size == 0:
+        raise LashgenError(f"{path}: empty file (0 bytes), not an EXR photo")
     try:
         rgb = read_exr(path).get("RGB")
-    except OSError as e:
-        raise LashgenError(f"{path}: cannot read EXR ({e})") from None
+    except Exception as e:  # noqa: BLE001 - OpenEXR raises several kinds on damaged files
+        raise LashgenError(f"{path}: cannot read EXR ({str(e).splitlines()[0] if str(e) else type(e).__name__})") \
+            from None
     if rgb is None:
         raise LashgenError(f"{path}: EXR has no RGB channels")
     return np.asarray(rgb, dtype=np.float32)[..., :3]
 
 
 def _read_srgb(path):
-    from lashgen.image import read_png, srgb_decode
+    """Linear RGB of a view's photo (PNG, JPEG, TIFF...; 8 or 16 bits; grey taken as RGB)."""
+    from lashgen.image import read_image, srgb_decode
 
-    try:
-        a = read_png(path)
-    except OSError as e:
-        raise LashgenError(f"{path}: {e}") from None
-    if a.ndim != 3 or a.shape[2] < 3:
-        raise LashgenError(f"{path}: an RGB photo is needed (got shape {a.shape})")
-    scale = 65535.0 if a.dtype == np.uint16 else 255.0
-    return srgb_decode(a[..., :3].astype(np.float32) / scale)
+    a = read_image(path, what="photo")
+    a = np.repeat(a[..., None], 3, axis=2) if a.ndim == 2 else a
+    return srgb_decode(a.astype(np.float32) / np.iinfo(a.dtype).max)
 
 
 def _checked_size(img, cam, path):

@@ -76,22 +76,18 @@ def hair_map(linear_rgb, *, gain=1.5, orientations=24, sigma=2.5, lambd=8.0, gam
 
 def read_mask_png(path, camera):
     """An external map <view>.png as (h, w) float32 in [0, 1], checked against the view."""
-    from lashgen.image import read_png
+    from lashgen.image import read_image
 
     path = Path(path)
     if not path.is_file():
         raise LashgenError(f"{path}: mask file not found (one <view>.png per view is needed)")
-    try:
-        a = read_png(path)
-    except Exception as e:
-        raise LashgenError(f"{path}: cannot read mask PNG ({e})") from None
+    a = read_image(path, what="mask")
     if a.ndim == 3:
         a = a[..., 0]
     if a.shape != (camera.height, camera.width):
         raise LashgenError(f"{path}: mask is {a.shape[1]}x{a.shape[0]} but the view is "
                            f"{camera.width}x{camera.height}")
-    scale = 65535.0 if a.dtype == np.uint16 else 255.0
-    return a.astype(np.float32) / scale
+    return a.astype(np.float32) / np.iinfo(a.dtype).max
 
 
 def check_masks(capture, views, masks):
