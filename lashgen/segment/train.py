@@ -90,14 +90,14 @@ def cpu_has_bf16(cpuinfo="/proc/cpuinfo"):
     return bool(flags & {"amx_bf16", "avx512_bf16"})
 
 
-def resolve_precision(precision, device):
+def resolve_precision(precision, device, *, cpuinfo="/proc/cpuinfo"):
     """'bf16' or 'fp32' for a TrainSettings.precision on a device."""
     if precision != "auto":
         return precision
     if device == "cuda":
         torch = _torch()
         return "bf16" if torch.cuda.is_bf16_supported() else "fp32"
-    return "bf16" if cpu_has_bf16() else "fp32"
+    return "bf16" if cpu_has_bf16(cpuinfo) else "fp32"
 
 
 def one_cycle(frac, lr, *, warmup=0.15):

@@ -40,14 +40,22 @@ def test_an_out_of_range_value_is_refused_and_the_state_kept(session):
     assert session.params.to_dict() == before and session.version == 0 and not session.undo_stack
 
 
-def test_raising_the_density_adds_lashes_and_keeps_the_earlier_ones(session):
+def test_raising_the_density_adds_lashes_and_leaves_a_lash_at_every_earlier_root(session):
+    """The roots are drawn from the density's inverse CDF with the same variates, so raising
+    the density at one point adds lashes and shifts the others along the lid by a fraction of
+    a millimetre: every earlier root still has a lash within 0.5 mm."""
+    from scipy.spatial import cKDTree
+
     n0 = session.state()["counts"]["upper"]
     old = points(session, "upper")
     _, hi = session.ranges("upper", "density")
     session.set_points("upper", "density", "mean", {2: hi[2]})
     n1 = session.state()["counts"]["upper"]
     assert n1 > n0
-    assert points(session, "upper").shape == (n1, SAMPLES, 3)
+    new = points(session, "upper")
+    assert new.shape == (n1, SAMPLES, 3)
+    gap, _ = cKDTree(new[:, 0]).query(old[:, 0])
+    assert gap.max() < 0.5  # mm
     assert session.state()["expected"]["upper"] == pytest.approx(session.params.upper.count, abs=0.01)
 
 

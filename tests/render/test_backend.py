@@ -1,4 +1,3 @@
-import importlib.util
 import os
 import subprocess
 import sys
@@ -30,8 +29,6 @@ def estimate_modules():
 def test_importing_lashgen_does_not_import_mitsuba(module):
     """Each renderer-free package, imported alone in a fresh interpreter (and used, for the
     model), leaves neither mitsuba nor drjit in sys.modules; so does the CLI's parser."""
-    if module == "lashgen.reconstruct" and importlib.util.find_spec(module) is None:
-        pytest.skip("lashgen.reconstruct does not exist yet")
     modules = estimate_modules() if module == "estimate-modules" else [module]
     code = "import importlib, sys\n" + "".join(f"importlib.import_module({m!r})\n" for m in modules)
     if module == "lashgen.model":

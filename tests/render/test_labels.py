@@ -10,11 +10,17 @@ from lashgen.render.scene import LASH_SAMPLES, Look, build_scene
 
 
 @pytest.fixture(scope="module")
-def sharp(mi, eye, lashes, studio, tmp_path_factory):
+def sharp_scene(mi, eye, lashes, studio, tmp_path_factory):
     cam = studio.cameras_at(400, 300)[0]
     cam.aperture_radius = 0.0
     scene, info = build_scene(mi, eye, lashes, [cam], studio.lights, Look(), spp=4, target=studio.target,
                               workdir=str(tmp_path_factory.mktemp("sharp")))
+    return scene, info, cam
+
+
+@pytest.fixture(scope="module")
+def sharp(mi, sharp_scene, lashes):
+    scene, info, cam = sharp_scene
     lab = label_pass(mi, scene, info, cam, subsamples=16)
     pts, _ = lashes.curves(LASH_SAMPLES)
     vis, uv, depth = point_visibility(mi, scene, info, cam, pts)
@@ -104,13 +110,28 @@ def test_keypoints_land_on_lash_pixels(sharp, lashes):
         assert (hood.max(axis=1) > 0).mean() > 0.97
 
 
-def test_hidden_points_are_not_visible(sharp, lashes):
-    """Centre-line points behind the eye region (e.g. a lash root seen from behind the
-    lid) are flagged invisible, and no visible point projects outside the image."""
+def test_hidden_points_are_not_visible(mi, sharp, sharp_scene, eye):
+    """Points behind the eye region are flagged invisible (the eyeball's centre and points
+    behind it, seen through the cornea and the lids), points just in front of it visible,
+    and no visible centre-line point projects outside the image."""
     lab, vis, uv, depth = sharp
-    inside = (uv[..., 0] >= 0) & (uv[..., 0] < 400) & (uv[..., 1] >= 0) & (uv[..., 1] < 300)
-    assert not (vis & ~inside).any()
+    assert not (vis & ~inside_image(uv)).any()
     assert vis.mean() > 0.8
+    scene, info, cam = sharp_scene
+    centre = np.asarray(eye.eyeball_center, float)
+    towards = (cam.origin - centre) / np.linalg.norm(cam.origin - centre)
+    # on the line from the camera through the eyeball's centre: behind the cornea's surface ...
+    behind = centre[None] - towards[None] * np.array([[0.0], [3.0], [8.0]])
+    # ... and in front of it, between the cornea and the camera
+    front = centre[None] + towards[None] * (eye.eyeball_radius + np.array([[3.0], [10.0]]))
+    vis_b, uv_b, _ = point_visibility(mi, scene, info, cam, behind)
+    vis_f, _, _ = point_visibility(mi, scene, info, cam, front)
+    assert inside_image(uv_b).all() and not vis_b.any()
+    assert vis_f.all()
+
+
+def inside_image(uv, w=400, h=300):
+    return (uv[..., 0] >= 0) & (uv[..., 0] < w) & (uv[..., 1] >= 0) & (uv[..., 1] < h)
 
 
 def test_depth_matches_the_geometry(sharp, lashes):

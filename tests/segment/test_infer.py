@@ -1,3 +1,5 @@
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -93,16 +95,22 @@ def test_a_model_file_that_is_not_one(tmp_path):
         infer.load_model(tmp_path / "missing.onnx")
 
 
-def test_shipped_model_path_is_a_path_or_none():
+def test_the_model_ships_inside_the_package():
     p = infer.shipped_model_path()
-    assert p is None or (p.is_file() and p.suffix == ".onnx")
+    assert p is not None, "lashgen/segment/models/lashseg.onnx is missing from the install"
+    assert p.is_file() and p.suffix == ".onnx" and p.parent.parent == Path(infer.__file__).parent
 
 
-def test_the_shipped_model_runs():
-    p = infer.shipped_model_path()
-    if p is None:
-        pytest.skip("no model shipped in this install")
-    img = np.full((60, 80, 3), 200, np.uint8)
-    img[10:50, 38:41] = 30  # one dark lash-like stroke
+def test_the_shipped_model_marks_painted_lashes_and_not_the_skin_around_them():
+    import cv2
+
+    rng = np.random.default_rng(0)
+    img = np.clip(np.array([190, 150, 130]) + rng.normal(0, 4, (120, 160, 3)), 0, 255).astype(np.uint8)
+    lashes = np.zeros(img.shape[:2], np.uint8)
+    for x in range(40, 120, 10):  # eight dark straight strokes, 2 px wide, as lashes at this scale
+        cv2.line(img, (x, 100), (x + 15, 20), (40, 30, 25), 2, cv2.LINE_AA)
+        cv2.line(lashes, (x, 100), (x + 15, 20), 1, 2)
     a = infer.segment_image(img)
-    assert a.shape == (60, 80) and 0 <= a.min() and a.max() <= 1
+    assert a.shape == (120, 160) and 0 <= a.min() and a.max() <= 1
+    assert a[lashes > 0].mean() > 0.6  # the strokes are marked
+    assert a[:, :30].mean() < 0.02 and a[lashes == 0].mean() < 0.15  # the bare skin is not

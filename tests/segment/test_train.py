@@ -104,4 +104,6 @@ def test_auto_precision_follows_the_processors_bf16_units(tmp_path):
     plain.write_text("flags\t\t: fpu sse avx2\n")
     assert cpu_has_bf16(amx) and not cpu_has_bf16(plain) and not cpu_has_bf16(tmp_path / "missing")
     assert resolve_precision("fp32", "cpu") == "fp32" and resolve_precision("bf16", "cpu") == "bf16"
-    assert resolve_precision("auto", "cpu") in ("bf16", "fp32")
+    assert resolve_precision("auto", "cpu", cpuinfo=amx) == "bf16"
+    assert resolve_precision("auto", "cpu", cpuinfo=plain) == "fp32"
+    assert resolve_precision("auto", "cpu") == ("bf16" if cpu_has_bf16() else "fp32")
