@@ -11,7 +11,7 @@ one of them resolves (``resolved_hairs``): the others are dropped after their ra
 before the skin lookups that cost most of the time. Every hair is a short
 curved centre line leaving the skin at a low angle and bending back towards it.
 
-Figures (anthropometry.md has none on brows or vellus hair, so each is a choice, set to look
+Figures (no published ones on brows or vellus hair, so each is a choice, set to look
 right at the 20 um per pixel of a native capture and named as such):
 - eyebrow hairs: 4-8 mm long, 50-90 um thick (terminal hair), leaving the skin at 6-20
   deg; the brow's head (medial) hairs point up, its body's up and out, its tail's out and

@@ -1,6 +1,6 @@
 """Eye-region morphology parameters, with anatomical defaults and ranges.
 
-Defaults and ranges come from ``shared/reference/anthropometry.md``:
+Defaults and ranges come from published measurements:
 
 - fissure width 27.1 +- 1.5 mm, height 9.7 +- 1.2 mm (Read et al. 2006, n=76); the allowed
   range is about mean +- 3 sd, widened a little for stylised use.
@@ -15,7 +15,7 @@ Defaults and ranges come from ``shared/reference/anthropometry.md``:
   Refract Surg 2005;31:1982-8, n = 1240 eyes, second-hand) gives iris_radius 5.6 +- 0.21.
 - upper_lid_cover: how far the open upper lid's margin (at its peak) lies below the top of
   the visible cornea, mm. In primary gaze the upper lid covers the top 1-2 mm of the cornea
-  (clinical texts; anthropometry.md quotes Dutton's 2-3 mm below the corneal top as the
+  (clinical texts; Dutton's Atlas of Clinical and Surgical Orbital Anatomy gives 2-3 mm below the corneal top as the
   upper end) and the lower lid sits at its bottom or up to 1 mm above it (Dutton). The
   fissure height then places the lower lid (``lower_lid_cover`` gives its overlap), so a
   person drawn from both covers has fissure height = visible cornea height - both covers

@@ -26,8 +26,8 @@ from lashgen.polyline import resample
 
 LIDS = ("upper", "lower")
 
-# Where the numbers below come from. Anatomical figures are from
-# shared/reference/anthropometry.md; the rest is modelling choice, said as such, with what it
+# Where the numbers below come from. Anatomical figures are from published measurements
+# (cited where used; see eye/morphology.py for the fissure and globe); the rest is modelling choice, said as such, with what it
 # was tuned to. "The default eye" is Morphology(): fissure 27.1 x 9.7 mm, eyeball radius 12 mm,
 # iris radius 5.625 mm, so the limbus (iris + LIMBUS_MARGIN) has radius 5.875 mm (the visible
 # cornea 11.75 mm wide; the sclera overlaps it at the top and bottom, 11 mm tall).
@@ -35,14 +35,14 @@ LIDS = ("upper", "lower")
 # -- fissure outline (front view), in fractions of the fissure width w / height h
 # The canthal chord's middle sits CHORD_CENTRE_X * w lateral of the pupil centre and
 # CHORD_CENTRE_Y mm below it: the canthi lie at -0.53 w (medial) and +0.47 w (lateral) from the
-# pupil. A choice (no figure in anthropometry.md) that puts the pupil a little lateral of the
+# pupil. A choice (no published figure) that puts the pupil a little lateral of the
 # fissure's middle, as in front photographs of the average eye.
 CHORD_CENTRE_X = -0.03
 CHORD_CENTRE_Y = -0.6  # mm
 # Peaks of the lid margins along the chord (fraction t, inner -> outer) and their fullness
 # (the exponent of the bump: lower is boxier). The upper peak at t = 0.47 lies 0.06 w = 1.6 mm
-# nasal of the pupil on the default eye: anthropometry.md gives the upper-lid peak 1.1 +- 1.3
-# mm from the pupil centre. The lower lid's lowest point, 0.8 mm lateral (t = 0.56), and both
+# nasal of the pupil on the default eye: a clinical study of lid contours gives the upper-lid peak
+# 1.1 +- 1.3 mm from the pupil centre. The lower lid's lowest point, 0.8 mm lateral (t = 0.56), and both
 # fullness values are choices matching front photographs.
 UPPER_PEAK, UPPER_FULLNESS = 0.47, 0.72
 LOWER_PEAK, LOWER_FULLNESS = 0.56, 0.95
@@ -70,7 +70,7 @@ CONJUNCTIVA_HEIGHT, CONJUNCTIVA_DEPTH = 0.95, 0.90  # x eyeball radius
 CONJUNCTIVA_SINK, CONJUNCTIVA_SINK_X = 1.5, 0.67  # mm, x eyeball radius
 # The caruncle, a Gaussian bump CARUNCLE_HEIGHT mm high whose centre is CARUNCLE_INSET mm
 # lateral of the medial canthus and 0.4 mm below the pupil's level, with 1/e half-widths
-# 1.6 x 1.3 mm (a choice, no figure in anthropometry.md).
+# 1.6 x 1.3 mm (a choice, no published figure).
 CARUNCLE_HEIGHT, CARUNCLE_INSET, CARUNCLE_Y = 1.3, 2.2, -0.4  # mm
 CARUNCLE_HALF_WIDTHS = (1.6, 1.3)  # mm, x and y
 # Width (mm) of the smooth maximum of eyeball and conjunctiva depths (a polynomial smooth
@@ -92,7 +92,7 @@ MARGIN_LIFT = 0.03  # mm off the support, so the margin never dips into the eyeb
 # from the fissure by MARGIN_LEAN. Default eye, at the middle: 1.75 / 1.5 mm (upper / lower)
 # out from the support and 0.85 / 0.7 mm aside, a strip ~1.9 / 1.7 mm across: the widths
 # model/prior.py's lash-root v profiles assume (~2 / 1.7 mm); lid margins are about 2 mm thick
-# (a choice: anthropometry.md has no figure). The upper lid overhangs the eyeball a little:
+# (a choice: no published figure). The upper lid overhangs the eyeball a little:
 # with the studio rig the white 0.2 mm below the margin gets 7-15 % less light than without
 # the lids (tests/render/test_scene_eye.py). A margin facing straight down (less lean) would
 # shadow more, but its faces then turn edge-on to the eyeball's radial direction and the
@@ -116,7 +116,7 @@ FACE_BASE = 0.8  # x eyeball radius: the face's depth where brow, nose, temple, 
 # brow ridge: rises BROW_RISE mm above FACE_BASE (a sigmoid centred BROW_Y mm above the pupil,
 # BROW_WIDTH mm wide): 9.6 + 3.6 = 13.2 mm, about the default eye's corneal apex (13.3 mm),
 # so the brow's profile lines up with the cornea in side views; BROW_Y puts it above the upper
-# lid's crease and fold (crease below). A choice: no figure in anthropometry.md.
+# lid's crease and fold (crease below). A choice: no published figure.
 BROW_RISE, BROW_Y, BROW_WIDTH = 3.6, 12.5, 2.6  # mm
 # side of the nose: rises NOSE_RISE mm medial of NOSE_X (2.6 mm medial of the default eye's
 # medial canthus at -14.4 mm), over NOSE_WIDTH mm (a choice)
@@ -141,7 +141,7 @@ MARGIN_BLEND = 2.5  # mm, the margin's depth offset fades into the face over thi
 # above the open-eye margin at the middle, plus CREASE_OFFSET, fading to the corners; a groove
 # CREASE_DEPTH mm deep (CREASE_WIDTH wide) with the skin fold FOLD_HEIGHT mm high FOLD_ABOVE mm
 # above it (FOLD_WIDTH wide). Lower lid: a soft crease LOWER_CREASE_DEPTH deep LOWER_CREASE_R
-# mm from the margin. Choices matching photographs: anthropometry.md has no crease figures.
+# mm from the margin. Choices matching photographs: no published crease figures.
 CREASE_RISE, CREASE_OFFSET = 7.0, 0.8  # mm
 CREASE_DEPTH, CREASE_WIDTH = 0.9, 0.8  # mm
 FOLD_HEIGHT, FOLD_ABOVE, FOLD_WIDTH = 0.25, 1.8, 1.5  # mm

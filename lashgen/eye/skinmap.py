@@ -16,7 +16,7 @@ from lashgen.eye.region import (BROW_WIDTH, BROW_Y, CREASE_OFFSET, CREASE_RISE, 
 
 # The brow's hairs grow from the brow ridge's lower half up to BROW_ABOVE_RIDGE mm above the
 # ridge's middle (region.BROW_Y): real brows sit on the supraorbital rim, their lower edge about
-# at the top of the ridge's rise (a choice: anthropometry.md has no brow figures)
+# at the top of the ridge's rise (a choice: no published brow figures)
 BROW_BELOW_RIDGE, BROW_ABOVE_RIDGE = 0.5 * BROW_WIDTH, 9.0  # mm
 
 

@@ -16,7 +16,8 @@ The calibrated range of a parameter at each control point is mean +- 2 sd (secti
 last paragraph): sampled lash values are truncated to it and the editor clamps profile
 means into it.
 
-The built-in prior below is calibrated from ``shared/reference/anthropometry.md`` and the
+The built-in prior below is calibrated from published measurements (each cited where its
+number is used: Freitag et al. 2014, Kikuchi et al. 2015, Singh, Hammer & Paulsen 2023, ...) and the
 qualitative findings of the paper's Appendix A, since the paper's 57-subject dataset is
 not available. How each number was derived is written next to it.
 """
@@ -153,7 +154,7 @@ class Prior:
     density: dict
     profiles: dict
     subjects: int = 0
-    source: str = "built-in (anthropometry.md + Appendix A)"
+    source: str = "built-in (published measurements + Appendix A)"
 
     def ranges(self, lid):
         """(lo, hi), each (len(PARAMS), p): the calibrated range mean +- 2 sd, within the

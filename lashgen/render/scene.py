@@ -48,7 +48,7 @@ EMITTER_LAYOUT = {"rectangle": 3, "ring": 1}
 # A dark emitter's size (mm): far inside the eyeball, which no ray enters
 DARK_EMITTER_MM = 1e-3
 # Mitsuba's hair BSDF cuticle tilt (degrees): its own default, the 2-3 deg of human hair
-# scales in Marschner et al. 2003 (see shared/reference/mitsuba-notes.md)
+# scales in Marschner et al. 2003, "Light scattering from human hair fibers"
 HAIR_SCALE_TILT_DEG = 2.0
 # The sentinel curve (see write_lash_curves): tiny (radius MIN_CURVE_RADIUS_MM, the curve
 # module's floor) with its control points 1 um apart

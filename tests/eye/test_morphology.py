@@ -17,7 +17,7 @@ def test_defaults_are_the_published_means_inside_their_ranges():
     m = Morphology()
     for name, (default, lo, hi, _) in SPEC.items():
         assert getattr(m, name) == default and (default is None or lo < default <= hi), name
-    # anthropometry.md: fissure 27.1 x 9.7 mm (Read et al. 2006), eyeball 24 mm, cornea 7.8 mm
+    # fissure 27.1 x 9.7 mm (Read et al. 2006), eyeball 24 mm, cornea 7.8 mm
     assert (m.fissure_width, m.fissure_height, 2 * m.eyeball_radius, m.cornea_radius) == (27.1, 9.7, 24.0, 7.8)
     # the visible cornea 11.75 x 11 mm (schematic eye); the centred lids overlap it by 1.15 mm
     # (upper, within 1-2 mm) and 0.15 mm (lower, within 0-1 mm)
@@ -94,7 +94,7 @@ def test_bad_files_are_one_line_errors_naming_file_and_field(data, message):
 
 def test_random_morphologies_stay_within_two_sd_of_the_published_means():
     draws = [random_morphology(np.random.default_rng([5, i])) for i in range(300)]
-    # (mean, sd) each is drawn from (morphology.py's docstring and anthropometry.md)
+    # (mean, sd) each is drawn from (morphology.py's docstring and the sources it cites)
     for name, mean, sd in (("fissure_width", 27.1, 1.5), ("canthal_tilt", 3.5, 1.7),
                            ("eyeball_radius", 12.0, 0.35), ("iris_radius", 5.6, 0.21)):
         x = np.array([getattr(m, name) for m in draws])
