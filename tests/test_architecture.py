@@ -12,7 +12,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1] / "lashgen"
 
 # modules at the top level that every package may use
-SHARED = {"errors", "fileio", "validate", "camera", "image", "photo", "seeds", "polyline", "scenes"}
+SHARED = {"errors", "fileio", "validate", "camera", "image", "photo", "progress", "seeds", "polyline", "scenes"}
 
 # package -> the packages it may import (docs/architecture.md)
 ALLOWED = {

@@ -19,7 +19,6 @@ See ``lashgen.appearance.render_fit`` for the renderer and its gradients.
 
 from dataclasses import dataclass, field
 from pathlib import Path
-import sys
 import time
 
 import numpy as np
@@ -30,6 +29,7 @@ from lashgen.model.params import LASH_MODELS, LIDS
 from lashgen.model.prior import melanin_sigma_a
 from lashgen.model.profiles import N_CONTROL, hat_basis
 from lashgen.polyline import arc_length, resample
+from lashgen.progress import Bar
 from lashgen.seeds import render_seed, stream
 
 POINTS = 16  # centre-line points per lash in the fit (15 curve segments)
@@ -198,14 +198,6 @@ class Adam:
         return out
 
 
-def _progress(it, total, loss, t_iter, quiet):
-    if quiet:
-        return
-    eta = (total - it - 1) * t_iter
-    print(f"\rfit-appearance: iteration {it + 1}/{total}  loss {loss:.5f}  {t_iter:.1f} s/it  "
-          f"ETA {time.strftime('%H:%M:%S', time.gmtime(eta))}", end="", file=sys.stderr, flush=True)
-
-
 class FitScene:
     """The fit's Mitsuba scene (``render.scene.build_scene`` with the fit's options) and the
     parameters a fit moves: one thin-lens sensor per view at the fit's spp, the lashes as
@@ -310,6 +302,7 @@ class AppearanceFit:
         t0 = time.time()
         self.settings = s = settings or AppearanceSettings()
         self.quiet = quiet
+        self.bar = None  # the progress bar, from the first iteration this run makes
         self.capture = cap = capture if isinstance(capture, Capture) else Capture.read(capture)
         if views is None:
             views = cap.load_views(s.views)
@@ -501,16 +494,18 @@ class AppearanceFit:
         if self.levels is not None:
             row["melanin_level"] = np.exp(self.levels.level[:, 0]).tolist()
         self.history.append(row)
-        _progress(st.iteration, s.iterations, loss, row["seconds"], self.quiet)
+        if self.bar is None:
+            self.bar = Bar("fit-appearance", s.iterations, unit="it", done=st.iteration, quiet=self.quiet)
         st.iteration += 1
+        self.bar.update(st.iteration, note=f"loss {loss:.5f}")
         return row
 
     def run(self):
         """All remaining iterations; returns self."""
         while self.state.iteration < self.settings.iterations:
             self.step()
-        if not self.quiet and self.settings.iterations:
-            print(file=sys.stderr)
+        if self.bar is not None:
+            self.bar.close()
         return self
 
     def evaluate(self):

@@ -22,14 +22,13 @@ Output folder:
 
 import dataclasses
 import json
-import sys
-import time
 
 import numpy as np
 
 from lashgen.capture.format import Capture, View
 from lashgen.errors import LashgenError
 from lashgen.fileio import atomic_write_text, make_output_folder, output_lock
+from lashgen.progress import Bar
 from lashgen.seeds import render_seed, stream
 
 DEFAULT_RESOLUTION = (2048, 1536)
@@ -106,16 +105,12 @@ def write_repeats(mi, scene, views, *, spp, seed, scale, out, quiet=True):
     from lashgen.image import write_exr
     from lashgen.render.denoise import render_rgb
 
-    t0 = time.time()
-    for i, view in enumerate(views):
-        linear = render_rgb(mi, scene, sensor=i, spp=spp, seed=render_seed(seed, "capture.repeat", i))
-        write_exr(out / "views" / f"{view.name}.repeat.exr", {"RGB": linear * scale})
-        view.repeat_file = f"views/{view.name}.repeat.exr"
-        if not quiet:
-            print(f"\rcapture: second shot {i + 1}/{len(views)} ({time.time() - t0:.0f} s)", end="",
-                  file=sys.stderr)
-    if not quiet:
-        print(file=sys.stderr)
+    with Bar("capture: second shots", len(views), unit="view", quiet=quiet) as bar:
+        for i, view in enumerate(views):
+            linear = render_rgb(mi, scene, sensor=i, spp=spp, seed=render_seed(seed, "capture.repeat", i))
+            write_exr(out / "views" / f"{view.name}.repeat.exr", {"RGB": linear * scale})
+            view.repeat_file = f"views/{view.name}.repeat.exr"
+            bar.update(i + 1)
 
 
 def run_capture(out_dir, *, seed=0, resolution=None, spp=16, lash_model="hair", rig="capture12", eye=None,
@@ -153,7 +148,7 @@ def _render_capture(out, *, seed, resolution, spp, lash_model, rig, eye, params,
     scene, info = build_scene(mi, region, lashes, cams, r.lights, look, spp=spp, target=r.target,
                               workdir=str(out / ".work"), skin_hairs=hairs)
     view_rows, scale = [], None
-    t0 = time.time()
+    bar = Bar("capture", len(cams), unit="view", quiet=quiet)
     for i, cam in enumerate(cams):
         linear = render_rgb(mi, scene, sensor=i, spp=spp, seed=render_seed(seed, "capture.photo", i))
         if scale is None:  # one exposure for the whole rig, set on the first view
@@ -164,10 +159,8 @@ def _render_capture(out, *, seed, resolution, spp, lash_model, rig, eye, params,
         view_rows.append(View(cam.name, cam, image_file=f"views/{cam.name}.png",
                               linear_file=f"views/{cam.name}.exr"))
         write_truth_labels(mi, scene, info, view_rows[-1], sensor_index=i, seed=seed, out=out)
-        if not quiet:
-            print(f"\rcapture: view {i + 1}/{len(cams)} ({time.time() - t0:.0f} s)", end="", file=sys.stderr)
-    if not quiet:
-        print(file=sys.stderr)
+        bar.update(i + 1)
+    bar.close()
     if repeats:
         write_repeats(mi, scene, view_rows, spp=spp, seed=seed, scale=scale, out=out, quiet=quiet)
     if backgrounds:

@@ -16,36 +16,32 @@ import numpy as np
 from lashgen.capture.format import Capture
 from lashgen.errors import LashgenError
 from lashgen.fileio import atomic_write_text, check_output_path, output_lock
+from lashgen.progress import Bar
 from lashgen.reconstruct import filters, grow2d, grow3d, maps as maps_mod, match3d
 from lashgen.reconstruct.settings import ReconstructSettings
 
 
 class Progress:
-    """One progress bar per stage on stderr."""
+    """A progress bar per stage (lashgen.progress.Bar), and each stage's wall and CPU seconds."""
 
     def __init__(self, quiet=False):
         self.quiet = quiet
-        self.t0 = None
-        self.stage = None
+        self.bar = None
 
     def start(self, stage):
-        self.stage, self.t0, self.c0 = stage, time.time(), time.process_time()
-        self(0, 1)
+        self.c0 = time.process_time()
+        self.bar = Bar(f"{stage:<14}", 1, unit="it", quiet=self.quiet)
+        self.bar.update(0, force=True)
 
     def __call__(self, i, n):
-        if self.quiet:
-            return
-        w = 24
-        k = int(w * i / max(n, 1))
-        print(f"\r{self.stage:<14} [{'#' * k}{'.' * (w - k)}] {i}/{n} {time.time() - self.t0:5.1f} s", end="",
-              file=sys.stderr, flush=True)
+        self.bar.total = n
+        self.bar.update(i)
 
     def done(self):
         """Wall seconds of the stage (its CPU seconds, both cores, in ``cpu``)."""
-        if not self.quiet:
-            print(file=sys.stderr)
+        self.bar.close()
         self.cpu = time.process_time() - self.c0
-        return time.time() - self.t0
+        return self.bar.elapsed()
 
 
 def report_path(out):

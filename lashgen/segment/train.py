@@ -10,7 +10,6 @@ held-out loss is the one exported. Needs PyTorch (``pip install 'lashgen[train]'
 from dataclasses import asdict, dataclass, field
 import copy
 import math
-import sys
 import time
 from pathlib import Path
 
@@ -18,6 +17,7 @@ import numpy as np
 
 from lashgen.errors import LashgenError
 from lashgen.fileio import write_json
+from lashgen.progress import Bar
 
 DEVICES = ("cpu", "cuda")
 PRECISIONS = ("auto", "bf16", "fp32")
@@ -123,29 +123,6 @@ def loss_terms(pred, gt, valid=None, *, grad_weight=1.0, iou_weight=0.5):
     soft_iou = 1.0 - (inter + 1.0) / (union + 1.0)
     total = l1 + grad_weight * grad + iou_weight * soft_iou
     return total, {"l1": float(l1.detach()), "grad": float(grad.detach()), "soft_iou": float(soft_iou.detach())}
-
-
-class Bar:
-    """One-line progress bar on stderr: epoch, step, running loss, elapsed time."""
-
-    def __init__(self, *, quiet=False, stream=sys.stderr):
-        self.quiet, self.stream, self.t0, self.last = quiet, stream, time.time(), 0.0
-
-    def show(self, epoch, epochs, step, steps, loss, note="", *, force=False):
-        now = time.time()
-        if self.quiet or (not force and now - self.last < 0.5):
-            return
-        self.last = now
-        fill = int(20 * step / max(steps, 1))
-        el = time.strftime("%H:%M:%S", time.gmtime(now - self.t0))
-        self.stream.write(f"\repoch {epoch}/{epochs} [{'#' * fill}{'.' * (20 - fill)}] {step}/{steps} "
-                          f"loss {loss:.4f} {el} {note}".ljust(90)[:160])
-        self.stream.flush()
-
-    def end(self):
-        if not self.quiet:
-            self.stream.write("\n")
-            self.stream.flush()
 
 
 def split_samples(n, fraction, rng):
@@ -262,7 +239,8 @@ def _train(settings):
         model.train()
         return tot / len(val)
 
-    bar = Bar(quiet=s.quiet)
+    bar = Bar("train-segmenter", total_steps, unit="step", quiet=s.quiet,
+              time_limit=s.max_minutes * 60.0 if s.max_minutes else None)
     history, step_losses = [], []
     best, best_state, stopped = float("inf"), None, False
     for epoch in range(1, s.epochs + 1):
@@ -289,7 +267,8 @@ def _train(settings):
             opt.step()
             run.append(float(loss.detach()))
             step_losses.append(run[-1])
-            bar.show(epoch, s.epochs, k + 1, steps_per_epoch, float(np.mean(run[-20:])), f"best held-out {best:.4f}")
+            bar.update(len(step_losses), note=f"epoch {epoch}/{s.epochs} loss {np.mean(run[-20:]):.4f} "
+                                              f"best held-out {best:.4f}")
             if s.max_minutes and progress(len(step_losses)) >= 1.0 and len(step_losses) < total_steps:
                 stopped = True
                 break
@@ -298,11 +277,11 @@ def _train(settings):
             best, best_state = vl, copy.deepcopy(model.state_dict())
         history.append({"epoch": epoch, "train_loss": float(np.mean(run)), "held_out_loss": vl,
                         "minutes": (time.time() - t_start) / 60})
-        bar.show(epoch, s.epochs, steps_per_epoch, steps_per_epoch, float(np.mean(run)),
-                 f"held-out {vl:.4f} best {best:.4f}", force=True)
+        bar.update(len(step_losses), note=f"epoch {epoch}/{s.epochs} loss {np.mean(run):.4f} held-out {vl:.4f} "
+                                          f"best {best:.4f}")
         if stopped:
             break
-    bar.end()
+    bar.close()
     model.load_state_dict(best_state)
     export_onnx(model, s.out)
     record = {"version": 1, "settings": {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(s).items()},

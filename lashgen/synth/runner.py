@@ -25,13 +25,13 @@ import os
 import queue
 import shutil
 import sys
-import tempfile
 import time
 import traceback
 from pathlib import Path
 
 from lashgen.errors import LashgenError
 from lashgen.fileio import make_output_folder, output_lock, read_json, write_json
+from lashgen.progress import Bar
 from lashgen.synth import manifest
 
 RUN_FILE = "synth.json"  # the run's settings, so a resume cannot silently change them
@@ -216,40 +216,6 @@ class LocalPool:
         shutil.rmtree(self.work, ignore_errors=True)
 
 
-class Progress:
-    """One-line progress bar on stderr with rate and ETA."""
-
-    def __init__(self, total, done, *, stream=sys.stderr, quiet=False):
-        self.total, self.done0, self.done = total, done, done
-        self.t0 = time.time()
-        self.stream, self.quiet = stream, quiet
-        self.last = 0.0
-
-    def update(self, done, *, force=False, note=""):
-        self.done = done
-        now = time.time()
-        if self.quiet or (not force and now - self.last < 0.5):
-            return
-        self.last = now
-        new = self.done - self.done0
-        rate = new / max(now - self.t0, 1e-9) * 60.0
-        left = self.total - self.done
-        eta = left / (rate / 60.0) if rate > 0 else float("inf")
-        width = 30
-        fill = int(width * self.done / max(self.total, 1))
-        eta_s = "--" if eta == float("inf") else time.strftime("%H:%M:%S", time.gmtime(eta))
-        line = (f"\r[{'#' * fill}{'.' * (width - fill)}] {self.done}/{self.total} samples  "
-                f"{rate:5.1f} img/min  ETA {eta_s} {note}")
-        self.stream.write(line[:160].ljust(100))
-        self.stream.flush()
-
-    def close(self):
-        if not self.quiet:
-            self.update(self.done, force=True)
-            self.stream.write("\n")
-            self.stream.flush()
-
-
 def _check_run_file(out_dir, settings):
     """Write the run file of a new dataset, or check a resumed one's against ``settings`` (a
     larger n alone grows it: ``_grow_run``).
@@ -372,7 +338,7 @@ def _render_missing(config, *, n, out_dir, seed, workers, retries, recycle, quie
     rows, problems = manifest.read_rows(out_dir)
     done = {int(r["index"]) for r in rows}
     todo = [i for i in range(n) if i not in done]
-    progress = Progress(n, len(done & set(range(n))), quiet=quiet)
+    progress = Bar("synth", n, unit="img", done=len(done & set(range(n))), quiet=quiet)
     if not todo:
         progress.close()
         return len(done & set(range(n))), 0
