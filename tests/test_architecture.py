@@ -6,34 +6,35 @@ renderer is still an import of the renderer."""
 
 import ast
 from pathlib import Path
+import re
 
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1] / "lashgen"
-
-# modules at the top level that every package may use
-SHARED = {"errors", "fileio", "validate", "camera", "image", "photo", "progress", "seeds", "polyline", "scenes"}
-
-# package -> the packages it may import (docs/architecture.md)
-ALLOWED = {
-    "eye": set(),
-    "model": {"eye"},
-    "estimate": {"eye", "model"},
-    "capture": {"eye", "model", "render"},
-    "reconstruct": {"capture", "eye", "model", "segment"},
-    "appearance": {"capture", "eye", "model", "render"},
-    "render": {"eye", "model"},
-    "synth": {"eye", "model", "render"},
-    "data": {"synth", "model"},
-    "segment": {"data", "synth", "model", "capture", "render"},
-    "edit": {"eye", "model", "render", "estimate", "capture"},
-}
-
-# never import a renderer (files relative to lashgen/, or whole packages)
-RENDERER_FREE = ["eye", "model", "estimate", "reconstruct", "capture/format.py", "camera.py", "image.py",
-                 "fileio.py", "validate.py", "errors.py", "seeds.py", "polyline.py", "photo.py", "segment/infer.py", "segment/eyes.py", "segment/crops.py", "edit/session.py",
-                 "edit/server.py", "edit/commands.py", "edit/browser.py"]
+MAP = ROOT.parent / "docs" / "architecture.md"
 RENDERERS = {"mitsuba", "drjit"}
+
+
+def read_map(text):
+    """The package map of docs/architecture.md, its one source: {package: (may import, files
+    that may use a renderer: 'all', or a set of file names)} from the table, and the shared
+    modules from the list under it."""
+    table = {}
+    for pkg, imports, renderer in re.findall(r"^\| `lashgen\.(\w+)` \| .* \| ([^|]*) \| ([^|]*) \|$", text, re.M):
+        allowed = {n.strip() for n in imports.split(",")} - {"—", ""}
+        renderer = renderer.strip()
+        files = "all" if renderer == "yes" else set() if renderer == "no" else set(re.findall(r"`([\w.]+)`", renderer))
+        assert renderer in ("yes", "no") or (renderer.startswith("only") and files), f"{MAP}: renderer {renderer!r}"
+        table[pkg] = (allowed, files)
+    section = text[text.index("Shared modules at the top level"):]
+    shared = re.findall(r"^- `(\w+)`:", section.split("\n\n`lashgen.cli`")[0], re.M)
+    return table, set(shared)
+
+
+TABLE, SHARED = read_map(MAP.read_text(encoding="utf-8"))
+ALLOWED = {pkg: allowed for pkg, (allowed, _) in TABLE.items()}
+# shared modules may import these (the first four of the list)
+SHARED_BASE = {"errors", "fileio", "validate", "image"}
 
 
 def _imports(path):
@@ -75,7 +76,7 @@ def test_imports_follow_the_map(path):
             for module, _ in _imports(path):
                 parts = module.split(".")
                 if parts[0] == "lashgen" and len(parts) > 1:
-                    assert parts[1] in {"errors", "fileio", "validate", "image"}, \
+                    assert parts[1] in SHARED_BASE, \
                         f"{path}: shared module imports {module}"
         return
     for module, names in _imports(path):
@@ -98,11 +99,21 @@ def test_no_package_imports_another_packages_private_names(path):
 
 
 def _renderer_free_files():
-    out = []
-    for entry in RENDERER_FREE:
-        p = ROOT / entry
-        out += sorted(p.rglob("*.py")) if p.is_dir() else [p] if p.exists() else []
+    """Files that must never import a renderer: the shared modules, and every file of a
+    package the table marks 'no', or all but the files it names."""
+    out = [ROOT / f"{name}.py" for name in sorted(SHARED) if (ROOT / f"{name}.py").exists()]
+    for pkg, (_, files) in sorted(TABLE.items()):
+        if files != "all":
+            out += [p for p in sorted((ROOT / pkg).rglob("*.py")) if p.name not in files and "static" not in p.parts]
     return out
+
+
+def test_the_map_names_every_package_and_every_renderer_file_it_excepts():
+    assert {"eye", "model", "render", "synth", "segment"} <= set(TABLE) and {"errors", "image", "progress"} <= SHARED
+    for pkg, (_, files) in TABLE.items():
+        if files != "all":
+            for name in files:
+                assert (ROOT / pkg / name).is_file(), f"{MAP}: {pkg} names {name}, which does not exist"
 
 
 @pytest.mark.parametrize("path", _renderer_free_files(), ids=lambda p: str(p.relative_to(ROOT)))

@@ -297,12 +297,12 @@ def test_verify_reports_rows_of_the_wrong_type_and_paths_outside_the_dataset(tmp
 
 
 def test_an_unexpected_error_is_one_line_with_a_hint_and_debug_shows_the_traceback(monkeypatch, capsys, tmp_path):
-    import lashgen.cli as cli
+    import lashgen.model.commands as model_commands
 
     def broken(args):
         raise KeyError("boom")
 
-    monkeypatch.setattr(cli, "cmd_params", broken)
+    monkeypatch.setattr(model_commands, "cmd_params", broken)
     assert main(["params", "default"]) == 3
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "unexpected KeyError" in err[0] and "--debug" in err[0]
