@@ -87,6 +87,7 @@ class Look:
     skin_margin_redness: float = 1.0  # scale on the lid margins' redness
     skin_darkening: float = 1.0  # scale on the upper-lid fold's and under-eye darkening
     skin_translucency: float = 0.5  # principledthin flatness (subsurface look); 0: principled, no translucency
+    makeup: dict | None = None  # eyeliner, eye shadow, freckles (render.textures.makeup_tints); None: none
     lash_model: str = "hair"
     lash_longitudinal_roughness: float = 0.25
     lash_azimuthal_roughness: float = 0.3

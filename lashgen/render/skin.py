@@ -17,6 +17,7 @@ upper-lid fold, under-eye), computed per eye region and cached.
 
 from functools import lru_cache
 import hashlib
+import json
 
 import numpy as np
 
@@ -54,16 +55,17 @@ def _features_key(features):
 _REGIONS = {}
 
 
-def regional_maps(features, size, *, redness, darkening, wrinkles, variant):
+def regional_maps(features, size, *, redness, darkening, wrinkles, variant, makeup=None):
     """textures.skin_regions of an eye region's features, cached per process (the capture
     renders every view of one eye; synth builds one scene per sample)."""
-    key = (_features_key(features), size, round(redness, 4), round(darkening, 4), round(wrinkles, 4), variant)
+    key = (_features_key(features), size, round(redness, 4), round(darkening, 4), round(wrinkles, 4), variant,
+           json.dumps(makeup, sort_keys=True) if makeup else None)
     if key not in _REGIONS:
         if len(_REGIONS) >= REGION_CACHE:
             _REGIONS.pop(next(iter(_REGIONS)))
         rng = stream(DETAIL_SEED, "render.skin_regions", variant)
         _REGIONS[key] = textures.skin_regions(features, size=size, redness=redness, darkening=darkening,
-                                              wrinkles=wrinkles, rng=rng)
+                                              wrinkles=wrinkles, rng=rng, makeup=makeup)
     return _REGIONS[key]
 
 
@@ -82,7 +84,7 @@ def skin_bsdf(mi, look, bank, *, eye=None, bump_scale, min_roughness, sheen):
     if features is not None:
         factor, h, r = regional_maps(features, len(mod), redness=look.skin_margin_redness,
                                      darkening=look.skin_darkening, wrinkles=look.skin_wrinkles,
-                                     variant=int(look.texture_variant))
+                                     variant=int(look.texture_variant), makeup=look.makeup)
         albedo = albedo * factor
         height = height + h
         rough = rough * r

@@ -272,7 +272,7 @@ def _ridges(phase, width):
     return np.exp(-(d / width) ** 2)
 
 
-def skin_regions(features, *, size=1024, redness=1.0, darkening=1.0, wrinkles=0.5, rng=None):
+def skin_regions(features, *, size=1024, redness=1.0, darkening=1.0, wrinkles=0.5, rng=None, makeup=None):
     """Where the skin around an eye differs from its base tone and relief, in the skin uv's
     texture space (row 0 at v = 0: y = -span / 2, see eye.skinmap).
 
@@ -281,6 +281,7 @@ def skin_regions(features, *, size=1024, redness=1.0, darkening=1.0, wrinkles=0.
     darkening : scale on the upper-lid fold's and the under-eye darkening (periorbital
         pigmentation and the thin skin over the orbicularis, bluish-purple)
     wrinkles : 0 (none) .. 1: crow's feet at the outer corner, lines under the lower lid
+    makeup : None, or a dict of ``makeup_tints``' keys (eyeliner, eye shadow, freckles)
     Returns (albedo factor (size, size, 3), height (size, size) mm, roughness factor
     (size, size)), all float32.
 
@@ -347,6 +348,8 @@ def skin_regions(features, *, size=1024, redness=1.0, darkening=1.0, wrinkles=0.
     upper_lines = _ridges(d_up / 0.9 + 0.3 * warp, 0.05) * (d_up > 1.0) * (band < 1.0) * taper * broken
     lines = np.maximum.reduce([fan, 0.7 * lower_lines, 0.35 * upper_lines])
     factor *= (1.0 - 0.05 * wrinkles * lines)[..., None]
+    if makeup:
+        factor *= makeup_tints(makeup, x, y, d_up, d_lo, d_margin, band, taper, features)
     factor_full[r0:r1, c0:c1] = factor
     height_full[r0:r1, c0:c1] = -0.04 * wrinkles * lines
     # the margins and the moist inner corner are smoother (glossier) than the cheek
@@ -394,3 +397,90 @@ def environment_map(rng, *, size=(256, 512), windows=2, lamps=3, window_radiance
         warm = np.array([1.0, 0.85, 0.65], np.float32)  # incandescent-ish against daylight windows
         env += (lamp_radiance * rng.uniform(0.3, 1.0) * np.exp(-(ang / r) ** 2))[..., None] * warm
     return env.astype(np.float32)
+
+
+EYESHADOW_COLOURS = {  # multipliers on the skin's linear albedo at full strength (choices, from swatches)
+    "brown": (0.62, 0.48, 0.40), "taupe": (0.70, 0.63, 0.60), "grey": (0.55, 0.56, 0.62),
+    "plum": (0.66, 0.46, 0.62), "gold": (1.12, 0.96, 0.66), "rose": (1.06, 0.78, 0.82),
+    "smoky": (0.32, 0.30, 0.33), "blue": (0.62, 0.72, 1.05), "green": (0.66, 0.78, 0.58),
+}
+# mm of the upper / lower lid's skin uv past the margin (from 0.5 mm out) that a camera in front
+# hardly sees (the lid's rounded margin, foreshortened): the liner reaches over it (measured on renders)
+LINER_HIDDEN = (1.0, 1.2)
+EYELINER_COLOURS = {"black": (0.06, 0.06, 0.07), "brown": (0.30, 0.20, 0.15), "grey": (0.22, 0.22, 0.25)}
+
+
+def _smooth(t):
+    t = np.clip(t, 0.0, 1.0)
+    return t * t * (3.0 - 2.0 * t)
+
+
+def makeup_tints(makeup, x, y, d_up, d_lo, d_margin, band, taper, features):
+    """Albedo multipliers (h, w, 3) of make-up on the skin window of ``skin_regions``.
+
+    makeup keys (each optional; 0 or absent: none):
+      eyeliner : strength 0..1 of a band along the upper lid margin, ``eyeliner_width`` mm wide at
+        the outer corner (a third of it at the inner), ``eyeliner_colour`` (EYELINER_COLOURS),
+        ``eyeliner_wing`` mm of a flick up and out past the outer corner, ``eyeliner_lower`` 0..1
+        the same on the lower lid's outer two thirds, ``eyeliner_smudge`` mm of soft edge;
+      eyeshadow : strength 0..1 over the upper lid from the margin to past the crease,
+        ``eyeshadow_colour`` (EYESHADOW_COLOURS), ``eyeshadow_height`` its reach above the crease
+        (fraction of the margin-to-crease distance);
+      freckles : spots per cm^2 (0..30) of 0.15-0.5 mm radius, ``freckle_seed`` placing them.
+    Liner sits on the skin at the lash roots: the labels never see it."""
+    out = np.ones(x.shape + (3,), np.float32)
+    xm, xl = features.medial_canthus[0], features.lateral_canthus[0]
+    inside_x = np.clip((x - xm) / (xl - xm), 0, 1)
+
+    def tint(weight, rgb):
+        out[...] *= 1.0 - weight[..., None] * (1.0 - np.asarray(rgb, np.float32))
+
+    liner = float(makeup.get("eyeliner", 0.0))
+    if liner > 0:
+        width = LINER_HIDDEN[0] + float(makeup.get("eyeliner_width", 1.5)) * (0.35 + 0.65 * inside_x)
+        soft = max(float(makeup.get("eyeliner_smudge", 0.2)), 0.05)
+        # along the margin only, between the corners (past them the margin's y is held flat)
+        between = _smooth((x - xm + 0.5) / 1.5) * _smooth((xl + 0.3 - x) / 0.6)
+        # from 0.5 mm out of the margin, over the foreshortened strip to the skin a camera sees
+        start_up = d_up - 0.5
+        upper = _smooth((width - start_up) / soft + 0.5) * (start_up > -0.3) * between
+        wing = float(makeup.get("eyeliner_wing", 0.0))
+        if wing > 0:  # a flick from the outer corner, up and out at ~25 deg, tapering to a point
+            cx, cy = features.lateral_canthus
+            up_angle = np.radians(25.0)
+            along = (x - cx) * np.cos(up_angle) + (y - cy) * np.sin(up_angle)
+            across = -(x - cx) * np.sin(up_angle) + (y - cy) * np.cos(up_angle)
+            half = 0.5 * float(makeup.get("eyeliner_width", 1.5)) * np.clip(1.0 - along / wing, 0, 1)
+            flick = _smooth((half - np.abs(across - half)) / soft + 0.5) * (along > -0.5) * (along < wing)
+            upper = np.maximum(upper, flick)
+        lower = float(makeup.get("eyeliner_lower", 0.0))
+        if lower > 0:
+            lw = LINER_HIDDEN[1] + 0.5 * (width - LINER_HIDDEN[0])
+            start_lo = d_lo - 0.5
+            under = _smooth((lw - start_lo) / soft + 0.5) * (start_lo > -0.3) * _smooth((inside_x - 0.3) / 0.2) * lower
+            under *= _smooth((xl + 0.3 - x) / 0.6)
+            upper = np.maximum(upper, under)
+        tint(liner * upper, EYELINER_COLOURS[makeup.get("eyeliner_colour", "black")])
+    shadow = float(makeup.get("eyeshadow", 0.0))
+    if shadow > 0:
+        reach = 1.0 + float(makeup.get("eyeshadow_height", 0.3))
+        lid = np.where(d_up > 0, _smooth((reach - band) / 0.35), 0.0) * taper ** 0.5
+        lid *= 0.6 + 0.4 * inside_x  # deepest towards the outer corner, as it is put on
+        tint(shadow * lid, EYESHADOW_COLOURS[makeup.get("eyeshadow_colour", "brown")])
+    freckles = float(makeup.get("freckles", 0.0))
+    if freckles > 0:
+        frng = np.random.default_rng(int(makeup.get("freckle_seed", 0)))
+        area = (x.max() - x.min()) * (y.max() - y.min()) / 100.0  # cm^2
+        n = frng.poisson(freckles * area)
+        spots = np.zeros(x.shape, np.float32)
+        cols = np.clip(((frng.uniform(x.min(), x.max(), n) - x.min()) / (x[0, 1] - x[0, 0])).astype(int), 0,
+                       x.shape[1] - 1)
+        rows = np.clip(((frng.uniform(y.min(), y.max(), n) - y.min()) / (y[1, 0] - y[0, 0])).astype(int), 0,
+                       x.shape[0] - 1)
+        texel = float(x[0, 1] - x[0, 0])
+        for r, c, radius, depth in zip(rows, cols, frng.uniform(0.15, 0.5, n), frng.uniform(0.15, 0.45, n)):
+            cv2.circle(spots, (int(c), int(r)), max(int(round(radius / texel)), 1), float(depth), -1, cv2.LINE_AA)
+        spots = cv2.GaussianBlur(spots, (0, 0), max(0.15 / texel, 0.5))
+        spots *= _smooth((d_margin - 0.8) / 1.0)  # none on the wet lid margins
+        tint(np.clip(spots, 0, 1), (0.72, 0.55, 0.42))
+    return out

@@ -194,6 +194,19 @@ SPEC = {
         "light": (0.1, (0.0, 1.0), "share with light (blonde or grey) lashes"),
         "light_melanin": ([0.05, 0.35], (0.0, 1.0), "light lashes: scale on their eumelanin"),
     },
+    # make-up on the skin (render.textures.makeup_tints): liner and shadow are skin, never lash
+    "makeup": {
+        "eyeliner": (0.2, (0.0, 1.0), "share of people with eyeliner along the upper lid margin"),
+        "eyeliner_width": ([0.6, 2.5], (0.1, 6.0), "eyeliner: mm wide at the outer corner"),
+        "eyeliner_strength": ([0.6, 1.0], (0.0, 1.0), "eyeliner: 1 opaque"),
+        "eyeliner_wing": (0.4, (0.0, 1.0), "share of eyeliners with a wing past the outer corner"),
+        "eyeliner_wing_length": ([3.0, 9.0], (0.5, 20.0), "mm"),
+        "eyeliner_lower": (0.3, (0.0, 1.0), "share of eyeliners also on the lower lid"),
+        "eyeshadow": (0.2, (0.0, 1.0), "share of people with eye shadow on the upper lid"),
+        "eyeshadow_strength": ([0.25, 0.8], (0.0, 1.0), "eye shadow: 1 the colour at full strength"),
+        "freckles": (0.1, (0.0, 1.0), "share of people with freckles"),
+        "freckle_density": ([3.0, 25.0], (0.0, 100.0), "freckles: spots per cm^2"),
+    },
     # the camera's lens and a photo's processing after the sensor (lashgen.photo.degrade; the
     # sensor itself is the exposure section): p_* the share of samples that get a step
     "photo": {k: v for k, v in PHOTO_SPEC.items() if k not in SENSOR_STEPS},

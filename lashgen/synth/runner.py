@@ -267,7 +267,7 @@ def _differing(a, b, *, nested=False):
 def later_keys():
     """section -> {key: value}: the settings added since a run file could have been written,
     with the values that render as the code before them did (no extra samples, no stray hair,
-    no cosmetics or clumps, no photo steps; the ranges at their defaults, drawn from only when
+    no cosmetics or clumps, no make-up, no photo steps; the ranges at their defaults, drawn from only when
     on). Such a dataset resumes with `--spp 30 --lash-spp 0 --eye-spp 0 --no-photo` and a
     config of those values (its spp is in its run file)."""
     from lashgen.synth.config import SPEC
@@ -276,8 +276,10 @@ def later_keys():
     photo = {k: (0.0 if k.startswith("p_") else v[0]) for k, v in SPEC["photo"].items()}
     lashes = {k: v[0] for k, v in SPEC["lashes"].items()}
     lashes.update(clumping=[0.0, 0.0], mascara=0.0, extensions=0.0, light=0.0)
+    makeup = {k: v[0] for k, v in SPEC["makeup"].items()}
+    makeup.update(eyeliner=0.0, eyeshadow=0.0, freckles=0.0)
     return {"image": {"lash_spp": 0, "lash_threshold": 0.05, "eye_spp": 0}, "hair": {**hair, "stray": 0.0, "glasses": 0.0},
-            "photo": photo, "lashes": lashes}
+            "photo": photo, "lashes": lashes, "makeup": makeup}
 
 
 def _with_later_keys(old):

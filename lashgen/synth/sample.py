@@ -152,6 +152,7 @@ def draw_spec(config, seed, index):
     stray = _draw_stray(config["hair"], stream(seed, "synth.stray", index))
     glasses = _draw_glasses(config["hair"], stream(seed, "synth.glasses", index))
     cosmetics, clumping = _draw_cosmetics(config["lashes"], stream(seed, "synth.cosmetics", index))
+    look["makeup"] = _draw_makeup(config["makeup"], stream(seed, "synth.makeup", index))
     for lid in (params.upper, params.lower):
         lid.clumping, lid.clump_size = clumping
     return SampleSpec(light_kind=kind, hair=hair, stray=stray, cosmetics=cosmetics, glasses=glasses, index=int(index),
@@ -265,6 +266,29 @@ def _draw_cosmetics(lashes, rng):
     else:
         out = None
     return out, (clumping, size)
+
+
+def _draw_makeup(makeup, rng):
+    """Eyeliner, eye shadow and freckles from the config's ``makeup`` shares and ranges, as
+    render.textures.makeup_tints takes them, or None for a bare face."""
+    from lashgen.render.textures import EYELINER_COLOURS, EYESHADOW_COLOURS
+
+    out = {}
+    if rng.random() < makeup["eyeliner"]:
+        out.update(eyeliner=_u(rng, makeup["eyeliner_strength"]), eyeliner_width=_u(rng, makeup["eyeliner_width"]),
+                   eyeliner_colour=str(rng.choice(sorted(EYELINER_COLOURS))),
+                   eyeliner_smudge=float(rng.uniform(0.1, 0.6)))
+        if rng.random() < makeup["eyeliner_wing"]:
+            out["eyeliner_wing"] = _u(rng, makeup["eyeliner_wing_length"])
+        if rng.random() < makeup["eyeliner_lower"]:
+            out["eyeliner_lower"] = float(rng.uniform(0.4, 1.0))
+    if rng.random() < makeup["eyeshadow"]:
+        out.update(eyeshadow=_u(rng, makeup["eyeshadow_strength"]),
+                   eyeshadow_colour=str(rng.choice(sorted(EYESHADOW_COLOURS))),
+                   eyeshadow_height=float(rng.uniform(0.0, 0.8)))
+    if rng.random() < makeup["freckles"]:
+        out.update(freckles=_u(rng, makeup["freckle_density"]), freckle_seed=int(rng.integers(2 ** 31)))
+    return out or None
 
 
 def apply_cosmetics(lashes, cosmetics):

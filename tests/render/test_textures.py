@@ -126,3 +126,42 @@ def test_sclera_is_redder_and_more_veined_at_the_corners():
     above = np.abs(u) < 0.05  # straight up (under the upper lid)
     red = lambda x: (x[..., 0] / x[..., 1]).mean()
     assert red(band[:, corner]) > 1.08 * red(band[:, above])
+
+
+def test_makeup_tints_where_make_up_goes():
+    from lashgen.eye import Morphology, build_eye_region
+    from lashgen.eye.skinmap import skin_features
+    from lashgen.render.textures import skin_regions
+
+    f = skin_features(build_eye_region(Morphology()))
+    size, span = 1024, f.span
+    bare = skin_regions(f, size=size, rng=np.random.default_rng(0))[0]
+    same = skin_regions(f, size=size, rng=np.random.default_rng(0), makeup={})[0]
+    np.testing.assert_array_equal(bare, same)  # no make-up: the skin as it was, bit for bit
+
+    def at(factor, x, y):  # texel of a left-eye-frame point (mm), row 0 at y = -span / 2
+        c, r = int((x + span / 2) / span * size), int((y + span / 2) / span * size)
+        return factor[r, c]
+
+    def ratio(makeup, x, y):
+        tinted = skin_regions(f, size=size, rng=np.random.default_rng(0), makeup=makeup)[0]
+        return at(tinted, x, y) / at(bare, x, y)
+
+    mid = len(f.upper_margin) // 2
+    x, y = f.upper_margin[mid]
+    liner = {"eyeliner": 1.0, "eyeliner_width": 1.5, "eyeliner_colour": "black"}
+    assert (ratio(liner, x, y + 1.2) < 0.2).all()      # black just above the upper lash line
+    assert (ratio(liner, x, y + 6.0) > 0.99).all()     # not up on the lid
+    xl, yl = f.lateral_canthus
+    assert (ratio(liner, xl + 6.0, yl) > 0.99).all()   # nor past the outer corner ...
+    wing = dict(liner, eyeliner_wing=8.0)
+    up = np.radians(25.0)
+    assert (ratio(wing, xl + 3.0 * np.cos(up), yl + 3.0 * np.sin(up) + 0.3) < 0.3).all()  # ... unless winged
+    shadow = {"eyeshadow": 0.8, "eyeshadow_colour": "blue"}
+    cx, cy = f.crease[len(f.crease) // 2]
+    r = ratio(shadow, cx, 0.5 * (cy + y))
+    assert r[2] > r[0] and r[0] < 0.8                   # blue on the lid below the crease
+    assert (ratio(shadow, x, f.lower_margin[mid][1] - 6.0) > 0.99).all()  # none under the eye
+    spots = skin_regions(f, size=size, rng=np.random.default_rng(0), makeup={"freckles": 20.0, "freckle_seed": 3})[0]
+    darker = (spots / bare).min(axis=2) < 0.9
+    assert 0.002 < darker.mean() < 0.1                   # small spots, not a tint

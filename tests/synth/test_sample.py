@@ -247,3 +247,26 @@ def test_cosmetics_and_stray_hair_follow_the_config_on_their_own_streams():
     np.testing.assert_array_equal(natural.thickness, before)
     np.testing.assert_allclose(made_up.thickness, before * spec.cosmetics["thickness"])
     assert (made_up.melanin[..., 0] > natural.melanin[..., 0] + 1.9).all()
+
+
+def test_makeup_follows_the_config_on_its_own_stream_and_stays_out_of_the_labels(tmp_path):
+    cfg = tiny_config()
+    specs = [draw_spec(cfg, 7, i) for i in range(60)]
+    made_up = [s.look["makeup"] for s in specs]
+    assert 5 <= sum(bool(m and "eyeliner" in m) for m in made_up) <= 22  # 20 % eyeliner by default
+    assert 5 <= sum(bool(m and "eyeshadow" in m) for m in made_up) <= 22
+    assert 1 <= sum(bool(m and "freckles" in m) for m in made_up) <= 14
+    off = tiny_config()
+    off["makeup"].update(eyeliner=0.0, eyeshadow=0.0, freckles=0.0)
+    for i in range(5):
+        a, b = asdict(draw_spec(cfg, 7, i)), asdict(draw_spec(off, 7, i))
+        assert b["look"]["makeup"] is None
+        a["look"].pop("makeup"), b["look"].pop("makeup")
+        assert a == b  # every other draw is what it was without make-up
+    # a sample with and without its make-up: the same labels, another image
+    i = next(k for k, m in enumerate(made_up) if m and "eyeliner" in m)
+    ra = render_spec(draw_spec(cfg, 7, i), cfg, tmp_path / "a")
+    rb = render_spec(draw_spec(off, 7, i), off, tmp_path / "b")
+    for key in ("matte", "instances", "classes"):
+        assert np.array_equal(read_png(tmp_path / "a" / ra[key]), read_png(tmp_path / "b" / rb[key])), key
+    assert not np.array_equal(read_png(tmp_path / "a" / ra["image"]), read_png(tmp_path / "b" / rb["image"]))
