@@ -84,6 +84,7 @@ STREAMS: dict[str, Stream] = {
     "synth.cosmetics": Stream(408, ("index",), "a person's lash type, cosmetics and clumping"),
     "synth.glasses": Stream(409, ("index",), "whether a sample has a glasses frame, and its shape"),
     "synth.makeup": Stream(410, ("index",), "a person's eyeliner, eye shadow and freckles"),
+    "synth.fringe": Stream(411, ("index",), "whether a sample has a fringe (bangs), and its hairs"),
     "synth.photo": Stream(406, ("index",), "a sample's lens and photo-processing steps (lashgen.photo.degrade)"),
     # reconstruct/
     "reconstruct.seeds_2d": Stream(800, ("view",), "second-pass seeds of the 2D lash growing"),

@@ -410,6 +410,49 @@ def stray_hairs(eye, rng, drawn):
     return {"points": np.asarray(pts) * flip, "radii": np.asarray(radii), "melanin": melanin}
 
 
+FRINGE_POINTS = 10  # centre-line points of a fringe hair (from above the frame down to its hem)
+FRINGE_LIFT = (0.3, 2.5)  # mm a fringe lies in front of the skin (on the brow, over the lid)
+
+
+def fringe_hairs(eye, rng, drawn):
+    """A fringe (bangs) over the brow, for training images whose dense scalp hair is not lash:
+    ``drawn`` (synth's per-sample draw: ``hairs``, ``hem`` (mm above the canthi's middle where
+    the fringe ends; low hems hang over the upper lid and lashes), ``slant`` (deg from vertical,
+    the way it is combed), ``eumelanin`` / ``pheomelanin``) as near-parallel strands falling from
+    30-50 mm above the eye to a ragged hem, lying on the skin a little in front of it, in front of
+    the cornea where they hang over the eye. Returns a Hairs kind dict (points (n, FRINGE_POINTS,
+    3), radii, melanin (n, 2)) in the eye frame, or None for a registered mesh."""
+    features = skin_features(eye)
+    if features is None or "skin" not in eye.meshes:
+        return None
+    surface = SkinSurface(eye)
+    front = max(float(np.asarray(m.vertices)[:, 2].max()) for k, m in eye.meshes.items() if k != "skin")
+    centre = 0.5 * (features.medial_canthus + features.lateral_canthus)
+    n = max(int(drawn["hairs"]), 1)
+    slant = np.radians(float(drawn["slant"]))
+    # each hair: where it crosses the hem, its own slant and sweep, how far it hangs past the hem
+    x_hem = centre[0] + rng.uniform(-24.0, 30.0, n)
+    hem = centre[1] + float(drawn["hem"]) + 1.2 * np.sin(x_hem * rng.uniform(0.3, 0.7)) + rng.normal(0.0, 0.8, n)
+    angle = slant + rng.normal(0.0, np.radians(4.0), n)
+    top = rng.uniform(30.0, 50.0, n)  # mm the hair runs up from its tip, past the frame's top
+    sweep = rng.normal(0.0, 1.5, n)  # mm of bow across its length
+    lift = rng.uniform(*FRINGE_LIFT, n)
+    s = np.linspace(0.0, 1.0, FRINGE_POINTS)[None, :]  # 0 at the tip, 1 at the top
+    along = s * top[:, None]
+    x = x_hem[:, None] + along * np.sin(angle)[:, None] + sweep[:, None] * np.sin(np.pi * s)
+    y = hem[:, None] + along * np.cos(angle)[:, None]
+    under = surface.z(x.ravel(), y.ravel()).reshape(x.shape)
+    z = np.where(np.isfinite(under), under, front) + lift[:, None]
+    over_eye = (y < centre[1] + 8.0) & ~np.isfinite(under)
+    z = np.where(over_eye, np.maximum(z, front + 0.5), z)  # hanging over the fissure: in front of it
+    pts = np.stack([x, y, z], axis=-1)
+    flip = np.array([-1.0, 1.0, 1.0]) if eye.morphology.side == "right" else np.ones(3)
+    melanin = np.tile([float(drawn["eumelanin"]), float(drawn["pheomelanin"])], (n, 1))
+    melanin *= rng.uniform(0.85, 1.15, (n, 1))
+    radii = np.repeat(rng.uniform(*STRAY_RADIUS, (n, 1)), FRINGE_POINTS, axis=1)
+    return {"points": pts * flip, "radii": radii, "melanin": melanin}
+
+
 GLASSES_POINTS = 64  # centre-line points of a glasses rim
 
 

@@ -177,6 +177,11 @@ SPEC = {
         "stray_hairs": ([1.0, 12.0], (1.0, 100.0), "hairs per lock (rounded)"),
         "stray_length": ([30.0, 90.0], (5.0, 300.0), "mm, per lock"),
         "stray_eumelanin": ([0.2, 8.0], (0.0, 10.0), "scalp hair, blonde 0.2 .. black 8"),
+        "fringe": (0.15, (0.0, 1.0), "share of samples with a fringe (bangs) over the brow (never in the matte)"),
+        "fringe_hairs": ([150.0, 600.0], (1.0, 3000.0), "hairs of a fringe (rounded)"),
+        "fringe_hem": ([2.0, 18.0], (-6.0, 40.0), "mm above the canthi where the fringe ends (low: over the lashes)"),
+        "fringe_slant": ([-30.0, 30.0], (-80.0, 80.0), "deg from vertical the fringe is combed"),
+        "fringe_eumelanin": ([0.2, 8.0], (0.0, 10.0), "fringe hair, blonde 0.2 .. black 8"),
         "glasses": (0.1, (0.0, 1.0), "share of samples with a glasses frame in front of the eye (never in the matte)"),
     },
     "person": {

@@ -63,6 +63,7 @@ class SampleSpec:
     light_kind: str = "rig"  # lighting kind (config lighting.kinds)
     hair: dict | None = None  # brow and vellus settings (eye.brow.BrowSettings fields), None: no skin hair
     stray: dict | None = None  # scalp hair across the eye (eye.brow.stray_hairs), None: none
+    fringe: dict | None = None  # a fringe over the brow (eye.brow.fringe_hairs), None: none
     cosmetics: dict | None = None  # scales on the sampled lashes (apply_cosmetics), None: as sampled
     glasses: dict | None = None  # a glasses frame in front of the eye (eye.brow.glasses_frame), None: none
 
@@ -151,11 +152,13 @@ def draw_spec(config, seed, index):
         lights = extra
     stray = _draw_stray(config["hair"], stream(seed, "synth.stray", index))
     glasses = _draw_glasses(config["hair"], stream(seed, "synth.glasses", index))
+    fringe = _draw_fringe(config["hair"], stream(seed, "synth.fringe", index))
     cosmetics, clumping = _draw_cosmetics(config["lashes"], stream(seed, "synth.cosmetics", index))
     look["makeup"] = _draw_makeup(config["makeup"], stream(seed, "synth.makeup", index))
     for lid in (params.upper, params.lower):
         lid.clumping, lid.clump_size = clumping
-    return SampleSpec(light_kind=kind, hair=hair, stray=stray, cosmetics=cosmetics, glasses=glasses, index=int(index),
+    return SampleSpec(light_kind=kind, hair=hair, stray=stray, fringe=fringe, cosmetics=cosmetics, glasses=glasses,
+                      index=int(index),
                       seed=int(seed), params=params.to_dict(), lash_seed=int(rng.integers(2 ** 31)),
                       morphology=morph.to_dict(), look=look, camera=cam.to_dict(), lights=lights,
                       light_target=[float(v) for v in rig.target], light_scale=_u(rng, lt["intensity"]),
@@ -266,6 +269,16 @@ def _draw_cosmetics(lashes, rng):
     else:
         out = None
     return out, (clumping, size)
+
+
+def _draw_fringe(hair, rng):
+    """A fringe for a share ``hair['fringe']`` of the samples: its hairs, hem, slant and
+    melanin, and the seed of its geometry (eye.brow.fringe_hairs), or None."""
+    if rng.random() >= hair["fringe"]:
+        return None
+    return {"hairs": int(round(_u(rng, hair["fringe_hairs"]))), "hem": _u(rng, hair["fringe_hem"]),
+            "slant": _u(rng, hair["fringe_slant"]), "eumelanin": _u(rng, hair["fringe_eumelanin"]),
+            "pheomelanin": float(rng.uniform(0.1, 1.5)), "seed": int(rng.integers(2 ** 31))}
 
 
 def _draw_makeup(makeup, rng):
@@ -391,9 +404,9 @@ def _skin_hairs(spec, eye, lashes, *, cull=True, vellus_min_pixels=VELLUS_MIN_PI
     vellus hairs its camera may see (eye.brow.visible_hairs) and, of the vellus hairs, resolves
     (eye.brow.resolved_hairs at ``vellus_min_pixels``). The stray hair's geometry is drawn from
     its spec's seed, the frame's from the synth.glasses stream that drew its spec."""
-    from lashgen.eye.brow import Hairs, glasses_frame, person_hairs, stray_hairs
+    from lashgen.eye.brow import Hairs, fringe_hairs, glasses_frame, person_hairs, stray_hairs
 
-    if not spec.hair and not spec.stray and not spec.glasses:
+    if not spec.hair and not spec.stray and not spec.glasses and not spec.fringe:
         return None
     hairs = Hairs()
     if spec.hair:
@@ -405,6 +418,10 @@ def _skin_hairs(spec, eye, lashes, *, cull=True, vellus_min_pixels=VELLUS_MIN_PI
         stray = stray_hairs(eye, np.random.default_rng(spec.stray["seed"]), spec.stray)
         if stray is not None:
             hairs.kinds["stray"] = stray
+    if spec.fringe:
+        fringe = fringe_hairs(eye, np.random.default_rng(spec.fringe["seed"]), spec.fringe)
+        if fringe is not None:
+            hairs.kinds["fringe"] = fringe
     if spec.glasses:
         frame = glasses_frame(eye, stream(spec.seed, "synth.glasses", spec.index), spec.glasses)
         if frame is not None:

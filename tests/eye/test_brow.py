@@ -265,6 +265,36 @@ def test_stray_scalp_hair_crosses_the_eye_in_front_of_skin_and_cornea():
     np.testing.assert_array_equal(again["points"], h["points"])
 
 
+def test_a_fringe_falls_to_its_hem_on_the_skin_and_in_front_of_the_eye():
+    from lashgen.eye import default_eye
+    from lashgen.eye.brow import FRINGE_POINTS, SkinSurface, fringe_hairs
+    from lashgen.eye.skinmap import skin_features
+
+    eye = default_eye()
+    f = skin_features(eye)
+    centre_y = 0.5 * (f.medial_canthus[1] + f.lateral_canthus[1])
+    drawn = {"hairs": 300, "hem": 6.0, "slant": 15.0, "eumelanin": 5.0, "pheomelanin": 0.5}
+    h = fringe_hairs(eye, np.random.default_rng(0), drawn)
+    assert h["points"].shape == (300, FRINGE_POINTS, 3) and h["radii"].shape == (300, FRINGE_POINTS)
+    tips, tops = h["points"][:, 0], h["points"][:, -1]
+    # the tips make a ragged hem about 6 mm above the canthi; the hairs rise from above the frame
+    assert abs(np.median(tips[:, 1]) - centre_y - 6.0) < 1.0 and np.std(tips[:, 1]) < 2.0
+    assert (tops[:, 1] > centre_y + 30.0).all()
+    # combed 15 deg: the tops lie to one side of the tips
+    assert np.median(np.arctan2(tops[:, 0] - tips[:, 0], tops[:, 1] - tips[:, 1])) == pytest.approx(
+        np.radians(15.0), abs=np.radians(3.0))
+    # on the skin, a little in front of it; in front of the cornea where it hangs over the eye
+    skin = SkinSurface(eye).z(h["points"][..., 0], h["points"][..., 1])
+    ok = np.isfinite(skin)
+    lift = h["points"][..., 2][ok] - skin[ok]
+    assert (lift > 0.25).all() and np.median(lift) < 3.0
+    low = dict(drawn, hem=-2.0)  # hanging over the lashes
+    over = fringe_hairs(eye, np.random.default_rng(0), low)["points"]
+    cornea_front = np.asarray(eye.meshes["cornea"].vertices)[:, 2].max()
+    in_fissure = ~np.isfinite(SkinSurface(eye).z(over[..., 0], over[..., 1]))
+    assert in_fissure.any() and (over[..., 2][in_fissure] > cornea_front).all()
+
+
 def test_a_glasses_frame_rings_the_eye_in_front_of_the_cornea():
     from lashgen.eye import default_eye
     from lashgen.eye.brow import GLASSES_POINTS, glasses_frame

@@ -270,3 +270,27 @@ def test_makeup_follows_the_config_on_its_own_stream_and_stays_out_of_the_labels
     for key in ("matte", "instances", "classes"):
         assert np.array_equal(read_png(tmp_path / "a" / ra[key]), read_png(tmp_path / "b" / rb[key])), key
     assert not np.array_equal(read_png(tmp_path / "a" / ra["image"]), read_png(tmp_path / "b" / rb["image"]))
+
+
+def test_a_fringe_follows_the_config_on_its_own_stream_and_stays_out_of_the_labels(tmp_path):
+    cfg = tiny_config()
+    specs = [draw_spec(cfg, 7, i) for i in range(60)]
+    assert 3 <= sum(s.fringe is not None for s in specs) <= 18  # 15 % by default
+    off = tiny_config()
+    off["hair"]["fringe"] = 0.0
+    for i in range(5):
+        a, b = asdict(draw_spec(cfg, 7, i)), asdict(draw_spec(off, 7, i))
+        a.pop("fringe"), b.pop("fringe")
+        assert a == b
+    # a low fringe over the lashes: it hides some, and adds no label where there was none (but
+    # the label rays' noise: stepping through a hair draws other random numbers)
+    cfg["image"]["label_samples"] = 64
+    spec = draw_spec(cfg, 7, 0)
+    spec.fringe = {"hairs": 400, "hem": 0.0, "slant": 10.0, "eumelanin": 6.0, "pheomelanin": 0.5, "seed": 1}
+    bare = draw_spec(cfg, 7, 0)
+    bare.fringe = None
+    ra, rb = render_spec(spec, cfg, tmp_path / "a"), render_spec(bare, cfg, tmp_path / "b")
+    depth_a, depth_b = read_exr(tmp_path / "a" / ra["depth"])["Z"], read_exr(tmp_path / "b" / rb["depth"])["Z"]
+    assert (np.abs(depth_a - depth_b) > 1e-3).mean() > 0.05  # the fringe is in the picture
+    la, lb = (read_png(d / r["matte"]).astype(float) / 65535 for d, r in ((tmp_path / "a", ra), (tmp_path / "b", rb)))
+    assert la[lb == 0].max() < 0.15 and la.sum() < lb.sum()
