@@ -30,6 +30,7 @@ from lashgen.model.prior import melanin_sigma_a
 from lashgen.model.profiles import N_CONTROL, hat_basis
 from lashgen.polyline import arc_length, resample
 from lashgen.progress import Bar
+from lashgen.settings import check, setting
 from lashgen.seeds import render_seed, stream
 
 POINTS = 16  # centre-line points per lash in the fit (15 curve segments)
@@ -64,73 +65,64 @@ class AppearanceSettings:
     What trades accuracy for time: iterations (hair melanin 14.7 % at 30, 12.1 % at 40),
     spp and pixel_fraction (noisier gradients), edge_samples (noisier radius gradients)."""
 
-    model: str = "diffuse"
-    iterations: int = 30
-    spp: int = 8
-    lr: float = 0.1
+    model: str = setting("diffuse", choices=LASH_MODELS,
+                         help="diffuse: albedo per view, darkest views kept; hair: melanin of Mitsuba's hair BSDF")
+    iterations: int = setting(30, 0, 100000, help="Adam iterations (more: better melanin, slower)")
+    spp: int = setting(8, 2, 4096, help="samples per pixel per iteration")
+    lr: float = setting(0.1, 1e-6, 10.0, option=False, help="Adam's step on log radius")
     # colours move further than radii: from the paper's 0.1 to a black lash's ~0.002 is 4 log
     # units, so a step of 0.1 decaying 10x (1.5 log units in 40 iterations) cannot get there
-    colour_lr: float = 0.3
+    colour_lr: float = setting(0.3, 1e-6, 10.0, option=False, help="Adam's step on log colour")
     # hair model: log melanin = a level per eyelid (Adam step colour_lr, moved by the gradient
     # of all its lashes) + each control point's deviation from it (this smaller step): see
     # MelaninLevels. False: every control point on its own, with step colour_lr
-    melanin_levels: bool = True
-    deviation_lr: float = 0.1
-    lr_decay: float = 0.1
-    pixel_fraction: float = 0.1
-    views: list | None = None
-    views_per_iteration: int = 0  # 0: every view every iteration
-    resolution: tuple | None = None
-    edge_samples: int = 150  # edge samples per lash segment per view and iteration
-    background: str = "inpaint"  # or "true" (synthetic captures: truth/background_<view>.exr)
-    init_radius: float = 0.02
-    init_albedo: float = 0.1
-    init_melanin: tuple = (1.0, 0.1)
+    melanin_levels: bool = setting(True, option=False, help="hair model: melanin as a level per lid and deviations")
+    deviation_lr: float = setting(0.1, 1e-6, 10.0, option=False, help="Adam's step on the deviations from the level")
+    lr_decay: float = setting(0.1, 1e-4, 1.0, option=False, help="the steps' geometric decay by the last iteration")
+    pixel_fraction: float = setting(0.1, 0.0, 1.0, allowed=(lambda v: v > 0, "above 0"),
+                                    help="share of each view's lash pixels rendered per iteration (1: all, slower)")
+    views: list | None = setting(None, option=False, help="view names to use (None: all)")
+    views_per_iteration: int = setting(0, 0, 10000, help="views sampled per iteration (0: every view)")
+    resolution: tuple | None = setting(None, option=False, help="(width, height) to fit at (None: the photos' own)")
+    edge_samples: int = setting(150, 1, 100000, help="radius-gradient samples per lash segment")
+    background: str = setting("inpaint", choices=("inpaint", "true"),
+                              help="inpaint the lashes out, or use truth/background_<view>.exr")
+    init_radius: float = setting(0.02, 0.001, 1.0, unit="mm", option=False, help="starting radius")
+    init_albedo: float = setting(0.1, 0.001, 1.0, option=False, help="starting albedo (diffuse)")
+    init_melanin: tuple = setting((1.0, 0.1), option=False, help="starting (eumelanin, pheomelanin) (hair)")
     # hair model: pheomelanin held at this multiple of eumelanin (the prior's 0.25 / 2.5);
     # None fits it freely. In dark lashes it adds under 5 % of the absorption, less than
     # RGB photos resolve, so a free pheomelanin wanders and drags eumelanin with it.
-    pheomelanin_ratio: float | None = 0.1
-    radius_bounds: tuple = (0.004, 0.08)
-    max_depth: int = 4
-    seed: int = 0
-    shadows: bool = True  # darken inpainted backgrounds by the lashes' shadows (needs the eye mesh)
-    shadow_spp: int = 4
-    shadow_updates: int = 2  # times the shadows are recomputed from the current radii
+    pheomelanin_ratio: float | None = setting(0.1, 0.0, 10.0, option=False, allowed=(lambda v: v > 0, "above 0"),
+                                              help="hair model: pheomelanin held at this multiple of eumelanin")
+    radius_bounds: tuple = setting((0.004, 0.08), option=False, unit="mm", help="radii the fit may reach")
+    max_depth: int = setting(4, 1, 64, option=False, help="path depth of the fit's renders")
+    seed: int = setting(0, 0, 2**31 - 1, help="seed of the fit's pixel and view draws")
+    shadows: bool = setting(True, option=False, help="darken inpainted backgrounds by the lashes' shadows")
+    shadow_spp: int = setting(4, 1, 4096, option=False, help="samples per pixel of the shadow renders")
+    shadow_updates: int = setting(2, 0, 1000, help="times the lash shadows are re-rendered from the current radii")
     # light from the eye onto the lashes read off each view's background where the view sees
     # the point (render_fit.SparseView._photo_radiance), or path traced off a grey eye.
     # None: on for the hair model, whose transmission lobes carry the light behind a lash;
     # off for the diffuse one, where it changed nothing measurable and cost 1.6x per iteration
-    photo_indirect: bool | None = None
+    photo_indirect: bool | None = setting(None, option=False, help="light off the photos onto the lashes")
     # Adam's momentum (beta1) on the colours; None: 0.9 for diffuse, 0.5 for hair. A dark
     # lash's loss is steep on the light side and nearly flat on the dark side (it absorbs
     # almost everything either way), so with 0.9 the momentum gathered on the way down from
     # the light start carries melanin ~25 iterations past the truth, deep into the flat side
     # (4 views, true radii: 2.2x the truth with 0.9, 0.90x with 0.5)
-    colour_beta1: float | None = None
+    colour_beta1: float | None = setting(None, 0.0, 1.0, option=False, allowed=(lambda v: v < 1, "below 1"),
+                                         help="Adam's momentum on the colours")
 
     def __post_init__(self):
-        if self.model not in LASH_MODELS:
-            raise LashgenError(f"--model: {self.model!r} is not one of {', '.join(LASH_MODELS)}")
         if self.photo_indirect is None:
             self.photo_indirect = self.model == "hair"
         if self.colour_beta1 is None:
             self.colour_beta1 = 0.5 if self.model == "hair" else 0.9
-        if not 0.0 <= self.colour_beta1 < 1.0:
-            raise LashgenError(f"colour_beta1: {self.colour_beta1} must be in [0, 1)")
-        if self.iterations < 0:
-            raise LashgenError(f"--iterations: {self.iterations} must be >= 0")
-        if self.spp < 2:
-            raise LashgenError(f"--spp: {self.spp} must be >= 2")
-        if not 0.0 < self.pixel_fraction <= 1.0:
-            raise LashgenError(f"--pixel-fraction: {self.pixel_fraction} must be in (0, 1]")
-        if self.shadow_updates < 0:
-            raise LashgenError(f"--shadow-updates: {self.shadow_updates} must be >= 0")
-        if self.shadow_spp < 1:
-            raise LashgenError(f"shadow_spp: {self.shadow_spp} must be >= 1")
-        if self.pheomelanin_ratio is not None and not 0.0 < self.pheomelanin_ratio <= 10.0:
-            raise LashgenError(f"--pheomelanin-ratio: {self.pheomelanin_ratio} must be in (0, 10] (or free)")
-        if self.background not in ("inpaint", "true"):
-            raise LashgenError(f"--background: {self.background!r} is not inpaint or true")
+        check(self)
+        lo, hi = self.radius_bounds
+        if not 0 < lo < hi:
+            raise LashgenError(f"radius_bounds: {self.radius_bounds} must be (low, high) with 0 < low < high")
 
 
 @dataclass

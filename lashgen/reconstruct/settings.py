@@ -6,16 +6,14 @@ subset of the fields; unknown fields, wrong types and values outside the allowed
 are one-line errors naming the file, the field and the range.
 """
 
-from dataclasses import dataclass, field, fields, asdict
+from dataclasses import dataclass, asdict
 
-from lashgen.errors import LashgenError
 from lashgen.fileio import read_json
-
-SETTINGS_VERSION = 1
+from lashgen.settings import SETTINGS_VERSION, check, from_dict, setting
 
 
 def _f(default, lo, hi, doc):
-    return field(default=default, metadata={"range": (lo, hi), "doc": doc})
+    return setting(default, lo, hi, help=doc, option=False)
 
 
 @dataclass(frozen=True)
@@ -84,16 +82,7 @@ class ReconstructSettings:
     output_spacing_mm: float = _f(0.2, 0.01, 5.0, "mm, spacing of the written strands' points")
 
     def __post_init__(self):
-        for f in fields(self):
-            value = getattr(self, f.name)
-            lo, hi = f.metadata["range"]
-            if f.type in ("int", int):
-                if isinstance(value, bool) or not isinstance(value, int):
-                    raise LashgenError(f"settings: {f.name}: {value!r} must be an integer in [{lo}, {hi}]")
-            elif isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise LashgenError(f"settings: {f.name}: {value!r} must be a number in [{lo}, {hi}]")
-            if not lo <= value <= hi:
-                raise LashgenError(f"settings: {f.name}: {value!r} is outside [{lo}, {hi}] ({f.metadata['doc']})")
+        check(self)
 
     def pixel_scale(self, width):
         """Factor on the pixel sizes for a view ``width`` px wide (native: 2048)."""
@@ -110,23 +99,7 @@ class ReconstructSettings:
 
     @classmethod
     def from_dict(cls, data, *, source="settings"):
-        if not isinstance(data, dict):
-            raise LashgenError(f"{source}: reconstruction settings must be a JSON object")
-        data = dict(data)
-        version = data.pop("version", SETTINGS_VERSION)
-        if version != SETTINGS_VERSION:
-            raise LashgenError(f"{source}: version: {version!r} is not supported (expected {SETTINGS_VERSION})")
-        known = {f.name: f for f in fields(cls)}
-        for key in data:
-            if key not in known:
-                raise LashgenError(f"{source}: {key}: unknown setting (known: {', '.join(known)})")
-        for key, value in list(data.items()):
-            if known[key].type in ("float", float) and isinstance(value, int) and not isinstance(value, bool):
-                data[key] = float(value)
-        try:
-            return cls(**data)
-        except LashgenError as e:
-            raise LashgenError(f"{source}: {str(e).removeprefix('settings: ')}") from None
+        return from_dict(cls, data, source=source, what="reconstruction settings")
 
     @classmethod
     def load(cls, path):

@@ -1,7 +1,6 @@
 """CLI sub-commands of the data export and the segmenter: export-dataset, train-segmenter,
 segment, eval-segmenter (``register(sub, eye_help)`` is called from lashgen.cli)."""
 
-import argparse
 import sys
 from pathlib import Path
 
@@ -20,23 +19,13 @@ def cmd_export_dataset(args):
 
 def cmd_train_segmenter(args):
     from lashgen.segment.train import TrainSettings, train
+    from lashgen.settings import from_options
 
-    s = TrainSettings(data=args.data, out=args.out, epochs=args.epochs, size=args.size, batch=args.batch,
-                      lr=args.lr, device=args.device, seed=args.seed, limit=args.limit, max_minutes=args.max_minutes,
-                      threads=args.threads, quiet=args.quiet, widths=args.widths, stem_depth=args.stem_depth,
-                      precision=args.precision, veil=args.veil, lash_fade=args.lash_fade,
-                      lash_glint=args.lash_glint, shade=args.shade, photo=args.photo)
+    s = from_options(TrainSettings, args, data=args.data, out=args.out)
     record, _ = train(s)
     print(f"wrote {args.out} ({record['parameters']} parameters, {record['train_samples']} training samples, "
           f"best held-out loss {record['best_held_out_loss']:.4f}, {record['minutes']:.1f} min)", file=sys.stderr)
     return 0
-
-
-def _widths(text):
-    try:
-        return tuple(int(x) for x in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated integers, e.g. 8,16,32,48,64") from None
 
 
 def _inputs(paths):
@@ -131,40 +120,10 @@ def register(sub, eye_help):
                                                 "(needs pip install 'lashgen[train]')")
     sp.add_argument("--data", action="append", required=True, help="synth folder, or DIR:N for its first N samples (repeat for several)")
     sp.add_argument("--out", required=True, help="ONNX file to write (a <out>.json training record goes beside it)")
-    sp.add_argument("--epochs", type=int, default=30)
-    sp.add_argument("--size", type=int, default=128, help="training crop side in px, multiple of 16 (default 128)")
-    sp.add_argument("--batch", type=int, default=8)
-    sp.add_argument("--lr", type=float, default=3e-3, help="peak learning rate (one-cycle)")
-    sp.add_argument("--device", choices=["cpu", "cuda"], default="cpu")
-    sp.add_argument("--seed", type=int, default=0)
-    sp.add_argument("--limit", type=int, default=0, help="use the first N samples of each folder (0 = all)")
-    sp.add_argument("--max-minutes", type=float, default=0.0, help="stop after this many minutes (0 = no limit)")
-    sp.add_argument("--threads", type=int, default=0, help="torch CPU threads (0 = torch's default)")
-    sp.add_argument("--quiet", action="store_true", help="no progress bar")
-    sp.add_argument("--widths", type=_widths, default=(8, 16, 32, 48, 64),
-                    help="channels of the 5 stages, comma-separated (default 8,16,32,48,64)")
-    sp.add_argument("--stem-depth", type=int, default=1, help="conv blocks at full resolution (default 1)")
-    sp.add_argument("--precision", choices=["auto", "bf16", "fp32"], default="auto",
-                    help="bf16: bfloat16 autocast, about 2x faster where the processor has bf16 units; "
-                         "auto (default): bf16 there, else fp32")
-    sp.add_argument("--veil", type=float, default=0.0,
-                    help="augment: blend 35%% of the crops toward a flat colour by up to this much "
-                         "(haze, washed-out light; default 0 = off)")
-    sp.add_argument("--lash-fade", type=float, default=0.0,
-                    help="augment: blend the lashes of 40%% of the crops toward the skin behind them by up to "
-                         "this much of their matte (pale, low-contrast lashes; default 0 = off)")
-    sp.add_argument("--lash-glint", type=float, default=0.0,
-                    help="augment: on 40%% of the crops, brighten stretches of the lashes toward a colour "
-                         "lighter than the skin by up to this much of their matte (lashes lit from aside; "
-                         "default 0 = off)")
-    sp.add_argument("--shade", type=float, default=0.0,
-                    help="augment: on 40%% of the crops, multiply by a smooth shading field of up to "
-                         "1 + this much either way (light from another direction; default 0 = off)")
-    sp.add_argument("--photo", type=float, nargs="?", const=1.0, default=0.0, metavar="SHARE",
-                    help="augment: the camera and photo pipeline (defocus, motion blur, chromatic aberration, "
-                         "vignetting, exposure, ISO noise, demosaicing, white balance, tone curve, sharpening, "
-                         "resizing, JPEG; lashgen.photo) for this share of the crops (alone: all of them) in place "
-                         "of the plain blur, jitter, noise and JPEG (default 0 = none)")
+    from lashgen.segment.train import TrainSettings  # plain dataclass: torch is imported only to train
+    from lashgen.settings import add_options
+
+    add_options(sp, TrainSettings)
     sp.set_defaults(func=cmd_train_segmenter)
 
     sp = sub.add_parser("segment", help="lash alpha of photos or a capture's views with an ONNX segmenter "

@@ -7,7 +7,7 @@ A fraction of the samples is held out (never trained on); the checkpoint with th
 held-out loss is the one exported. Needs PyTorch (``pip install 'lashgen[train]'``).
 """
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 import copy
 import math
 import time
@@ -18,58 +18,71 @@ import numpy as np
 from lashgen.errors import LashgenError
 from lashgen.fileio import write_json
 from lashgen.progress import Bar
+from lashgen.settings import check, option_name, setting
 
 DEVICES = ("cpu", "cuda")
 PRECISIONS = ("auto", "bf16", "fp32")
 
 
+def parse_widths(text):
+    """--widths: comma-separated channel counts."""
+    import argparse
+
+    try:
+        return tuple(int(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated integers, e.g. 8,16,32,48,64") from None
+
+
 @dataclass
 class TrainSettings:
-    data: list                      # synth folders, each "DIR" or "DIR:N" (its first N samples)
-    out: str                        # ONNX file to write
-    epochs: int = 30                # passes over the training samples
-    size: int = 128                 # training crop side, px (multiple of 16)
-    batch: int = 8
-    lr: float = 3e-3                # peak learning rate (one-cycle schedule)
-    grad_weight: float = 1.0
-    iou_weight: float = 0.5
-    val_fraction: float = 0.08      # held-out share of the samples (at least 2)
-    max_minutes: float = 0.0        # time budget (0 = none): the schedule follows whichever of steps
-                                    # and elapsed time is further along, and training ends with it
-    limit: int = 0                  # use only the first N samples of each folder (0 = all)
-    augment: bool = True
-    veil: float = 0.0               # most blend of an image toward a flat colour (0 = off; augment.py)
-    lash_fade: float = 0.0          # most blend of lash pixels toward the skin behind them (0 = off)
-    lash_glint: float = 0.0         # most blend of lash stretches toward brighter than the skin (0 = off)
-    shade: float = 0.0              # most log-gain of a smooth shading field across a crop (0 = off)
-    photo: float = 0.0              # share of crops through the camera and photo pipeline (lashgen.photo.degrade)
-                                    # in place of the plain blur, colour jitter, noise and JPEG (0 = none)
-    device: str = "cpu"
-    seed: int = 0
-    threads: int = 0                # torch CPU threads (0 = torch's default)
-    quiet: bool = False
-    widths: tuple = field(default=(8, 16, 32, 48, 64))
-    stem_depth: int = 1             # full-resolution conv blocks before the first downsampling
-    precision: str = "auto"         # bf16: forward pass in bfloat16 autocast (weights stay float32);
-                                    # auto: bf16 where the processor has bf16 units, else fp32
+    """What train-segmenter runs with; the command's options are these fields (settings.add_options)."""
+
+    data: list  # synth folders, each "DIR" or "DIR:N" (its first N samples)
+    out: str  # ONNX file to write
+    epochs: int = setting(30, 1, 1_000_000, help="passes over the training samples")
+    size: int = setting(128, 32, 4096, unit="px", help="training crop side",
+                        allowed=(lambda v: v % 16 == 0, "a multiple of 16"))
+    batch: int = setting(8, 1, 4096, help="crops per step")
+    lr: float = setting(3e-3, 0.0, 1.0, help="peak learning rate (one-cycle schedule)",
+                        allowed=(lambda v: v > 0, "above 0"))
+    grad_weight: float = setting(1.0, 0.0, 100.0, option=False, help="weight of the matte-gradient loss")
+    iou_weight: float = setting(0.5, 0.0, 100.0, option=False, help="weight of the soft-IoU loss")
+    val_fraction: float = setting(0.08, 0.0, 0.5, option=False, help="held-out share of the samples (at least 2)",
+                                  allowed=(lambda v: 0 < v < 0.5, "above 0 and below 0.5"))
+    # the schedule follows whichever of steps and elapsed time is further along, and training ends with it
+    max_minutes: float = setting(0.0, 0.0, 1e6, unit="min", help="time budget (0: none)")
+    limit: int = setting(0, 0, 10**9, help="use only the first N samples of each folder (0: all)")
+    augment: bool = setting(True, option=False, help="random crops, flips and photometric steps")
+    veil: float = setting(0.0, 0.0, 1.0, allowed=(lambda v: v < 1, "below 1"),
+                          help="augment: blend 35% of the crops toward a flat colour by up to this much "
+                               "(haze, washed-out light; 0: off)")
+    lash_fade: float = setting(0.0, 0.0, 1.0, help="augment: blend the lashes of 40% of the crops toward the skin "
+                                                   "behind them by up to this much of their matte (pale lashes; 0: off)")
+    lash_glint: float = setting(0.0, 0.0, 1.0, help="augment: on 40% of the crops, brighten stretches of the lashes "
+                                                    "toward a colour lighter than the skin (lit from aside; 0: off)")
+    shade: float = setting(0.0, 0.0, 2.0, help="augment: on 40% of the crops, a smooth shading field of up to "
+                                               "1 + this much either way (light from another direction; 0: off)")
+    photo: float = setting(0.0, 0.0, 1.0, const=1.0,
+                           help="augment: the camera and photo pipeline (lashgen.photo: defocus, motion blur, "
+                                "aberration, vignetting, exposure, ISO noise, demosaicing, white balance, tone, "
+                                "sharpening, resizing, JPEG) for this share of the crops (alone: all), in place of "
+                                "the plain blur, jitter, noise and JPEG")
+    device: str = setting("cpu", choices=DEVICES, help="where to train")
+    seed: int = setting(0, 0, 2**31 - 1, help="seed of the split, the crops and the initial weights")
+    threads: int = setting(0, 0, 1024, help="torch CPU threads (0: torch's default)")
+    quiet: bool = setting(False, help="no progress bar")
+    widths: tuple = setting((8, 16, 32, 48, 64), parse=parse_widths, help="channels of the 5 stages, comma-separated",
+                            allowed=(lambda w: len(w) == 5 and all(int(x) >= 1 for x in w), "5 channel counts >= 1"))
+    stem_depth: int = setting(1, 1, 4, help="conv blocks at full resolution, before the first downsampling")
+    precision: str = setting("auto", choices=PRECISIONS,
+                             help="bf16: bfloat16 autocast, about 2x faster where the processor has bf16 units "
+                                  "(weights stay float32); auto: bf16 there, else fp32")
 
     def __post_init__(self):
         if not self.data:
             raise LashgenError("--data: give at least one synth folder")
-        checks = [("epochs", self.epochs >= 1, ">= 1"), ("size", self.size >= 32 and self.size % 16 == 0,
-                  "a multiple of 16, >= 32"), ("batch", self.batch >= 1, ">= 1"), ("lr", 0 < self.lr <= 1, "in (0, 1]"),
-                  ("val_fraction", 0 < self.val_fraction < 0.5, "in (0, 0.5)"), ("limit", self.limit >= 0, ">= 0"),
-                  ("max_minutes", self.max_minutes >= 0, ">= 0"), ("veil", 0 <= self.veil < 1, "in [0, 1)"),
-                  ("lash_fade", 0 <= self.lash_fade <= 1, "in [0, 1]"),
-                  ("lash_glint", 0 <= self.lash_glint <= 1, "in [0, 1]"), ("shade", 0 <= self.shade <= 2, "in [0, 2]"),
-                  ("photo", 0 <= self.photo <= 1, "in [0, 1]"),
-                  ("widths", len(self.widths) == 5 and all(int(x) >= 1 for x in self.widths), "5 channel counts >= 1"),
-                  ("stem_depth", 1 <= self.stem_depth <= 4, "in 1..4"), ("device", self.device in DEVICES,
-                  f"one of {', '.join(DEVICES)}"), ("precision", self.precision in PRECISIONS,
-                  f"one of {', '.join(PRECISIONS)}")]
-        for name, ok, allowed in checks:
-            if not ok:
-                raise LashgenError(f"--{name.replace('_', '-')}: {getattr(self, name)!r} must be {allowed}")
+        check(self, label=option_name)
 
 
 def _torch():

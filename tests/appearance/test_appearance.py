@@ -121,21 +121,20 @@ def test_the_fit_renders_the_captures_recorded_look(capture, tmp_path):
         AppearanceFit(broken(capture, tmp_path / "c", unknown), None, s)
 
 
-def test_cli_defaults_are_the_settings_defaults():
-    """The fit-appearance help states the defaults the docs measured; they are the
-    AppearanceSettings the command runs with when no option is given."""
-    import re
-
+def test_the_command_without_options_runs_with_the_settings_defaults_and_options_replace_them():
     from lashgen.appearance.fit import AppearanceSettings
     from lashgen.cli import build_parser
+    from lashgen.settings import from_options
 
-    sub = next(a for a in build_parser()._actions if a.dest == "command").choices["fit-appearance"]
-    d = AppearanceSettings()
-    for action in sub._actions:
-        field = action.dest
-        if field in ("iterations", "spp", "edge_samples", "pixel_fraction", "shadow_updates"):
-            assert action.default is None  # not given: the settings' own default
-            assert float(re.search(r"default ([0-9.]+)", action.help).group(1)) == getattr(d, field)
+    def settings(*options):
+        args = build_parser().parse_args(["fit-appearance", "cap", "--out", "f.json", *options])
+        return from_options(AppearanceSettings, args, views=args.views, shadows=not args.no_shadows)
+
+    assert settings() == AppearanceSettings()
+    s = settings("--iterations", "4", "--model", "hair", "--pixel-fraction", "1")
+    assert (s.iterations, s.model, s.pixel_fraction, s.spp) == (4, "hair", 1.0, AppearanceSettings().spp)
+    with pytest.raises(LashgenError, match=r"^--spp: 1 must be an integer in \[2, 4096\]$"):
+        settings("--spp", "1")
 
 
 def broken(capture, tmp_path, edit):
@@ -177,9 +176,9 @@ def test_bad_captures_give_clear_errors(capture, tmp_path):
         fit_appearance(broken(capture, tmp_path / "d", lost_repeat), settings=s, quiet=True)
     with pytest.raises(LashgenError, match="capture file not found"):
         fit_appearance(tmp_path / "nowhere", settings=s, quiet=True)
-    with pytest.raises(LashgenError, match=r"--model: 'fur' is not one of"):
+    with pytest.raises(LashgenError, match=r"model: 'fur' must be one of"):
         AppearanceSettings(model="fur")
-    with pytest.raises(LashgenError, match=r"--pheomelanin-ratio: -1.0 must be in \(0, 10\]"):
+    with pytest.raises(LashgenError, match=r"pheomelanin_ratio: -1.0 must be a number in \[0, 10\], above 0"):
         AppearanceSettings(model="hair", pheomelanin_ratio=-1.0)
 
 

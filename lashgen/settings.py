@@ -1,0 +1,201 @@
+"""Typed, validated settings: one field helper, one check, one reader of settings files and one
+bridge to argparse, so that each setting's default, range, unit and help are written once.
+
+    @dataclass(frozen=True)
+    class FitSettings:
+        iterations: int = setting(30, 0, 100000, help="Adam iterations")
+        lr: float = setting(0.1, 1e-6, 10.0, help="Adam's step on log radius")
+
+        def __post_init__(self):
+            check(self)
+
+    add_options(parser, FitSettings)                 # --iterations N (default 30; an integer in [0, 100000])
+    from_options(FitSettings, args)                  # what the user gave; the rest the defaults
+    from_dict(FitSettings, data, source="fit.json")  # a settings file
+
+A refused value is one LashgenError line naming where it came from (a file, an option), the
+field and what is allowed.
+"""
+
+import copy
+from dataclasses import MISSING, fields
+import dataclasses
+import math
+import types
+import typing
+
+from lashgen.errors import LashgenError
+
+SETTINGS_VERSION = 1
+
+
+def setting(default, lo=None, hi=None, *, unit="", help="", choices=None, option=True, parse=None, allowed=None,
+            const=None):
+    """A dataclass field with its range [lo, hi] (None: open), unit, one-line help and, for
+    strings, its ``choices``. ``option``: whether ``add_options`` makes a command-line option of
+    it; ``parse``: that option's converter (text -> value) where the field's type has none;
+    ``allowed``: a (test, words) pair for what a range cannot say (e.g. 'a multiple of 16');
+    ``const``: the value of the option given without one (``--photo`` alone: 1.0)."""
+    meta = {"range": (lo, hi), "unit": unit, "help": help, "choices": choices, "option": option, "parse": parse,
+            "allowed": allowed, "const": const}
+    if isinstance(default, (list, dict)):
+        return dataclasses.field(default_factory=lambda: copy.deepcopy(default), metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def _kinds(annotation):
+    """The plain types a field's annotation allows ((int,), (float, NoneType), ...)."""
+    if isinstance(annotation, str):
+        annotation = eval(annotation, {"typing": typing})  # noqa: S307 - our own annotations
+    if isinstance(annotation, types.UnionType) or typing.get_origin(annotation) is typing.Union:
+        return tuple(a for a in typing.get_args(annotation))
+    return (typing.get_origin(annotation) or annotation,)
+
+
+def _num(x):
+    """A bound as people write it: 1000000, not 1e+06; 0.003 as it is."""
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
+
+
+def allowed_text(f):
+    """'an integer in [1, 100000]', 'one of cpu, cuda', ...: what a field takes, in words."""
+    m, kinds = f.metadata, _kinds(f.type)
+    if m.get("choices"):
+        return f"one of {', '.join(map(str, m['choices']))}"
+    lo, hi = m.get("range", (None, None))
+    what = "an integer" if int in kinds and float not in kinds else "a number" if float in kinds else \
+        "true or false" if bool in kinds else "a string" if str in kinds else "a list"
+    if lo is not None and hi is not None:
+        what += f" in [{_num(lo)}, {_num(hi)}]"
+    elif lo is not None:
+        what += f" >= {_num(lo)}"
+    elif hi is not None:
+        what += f" <= {_num(hi)}"
+    if m.get("allowed"):
+        what += f", {m['allowed'][1]}"
+    if type(None) in kinds:
+        what += " (or null)"
+    return what
+
+
+def _bad(value, kinds):
+    """Whether ``value`` is not of the field's types (bool is not a number; an int is a float)."""
+    if value is None:
+        return type(None) not in kinds
+    if isinstance(value, bool):
+        return bool not in kinds
+    if isinstance(value, int) and (int in kinds or float in kinds):
+        return False
+    if isinstance(value, float):
+        return float not in kinds or not math.isfinite(value)
+    return not any(k is not type(None) and isinstance(value, k) for k in kinds)
+
+
+def check(obj, *, label=None):
+    """Check every ``setting`` field of a settings dataclass instance: its type, range,
+    choices and ``allowed`` test. ``label(name)`` names a field in the error (default: the
+    name itself; add_options' fields: their option)."""
+    label = label or (lambda name: name)
+    for f in fields(obj):
+        m = f.metadata
+        if "range" not in m:
+            continue
+        value, kinds = getattr(obj, f.name), _kinds(f.type)
+        bad = _bad(value, kinds)
+        if not bad and value is not None and isinstance(value, (int, float)) and not isinstance(value, bool):
+            lo, hi = m["range"]
+            bad = (lo is not None and value < lo) or (hi is not None and value > hi)
+        if not bad and value is not None and m.get("choices"):
+            bad = value not in m["choices"]
+        if not bad and value is not None and m.get("allowed"):
+            bad = not m["allowed"][0](value)
+        if bad:
+            unit = f" ({m['unit']})" if m.get("unit") else ""
+            raise LashgenError(f"{label(f.name)}: {value!r} must be {allowed_text(f)}{unit}")
+
+
+def from_dict(cls, data, *, source, what="settings"):
+    """A settings dataclass from a file's JSON object: ``version`` checked (if given), unknown
+    keys refused, integers taken for floats; every error one line naming ``source``."""
+    if not isinstance(data, dict):
+        raise LashgenError(f"{source}: {what} must be a JSON object")
+    data = dict(data)
+    version = data.pop("version", SETTINGS_VERSION)
+    if version != SETTINGS_VERSION:
+        raise LashgenError(f"{source}: version: {version!r} is not supported (expected {SETTINGS_VERSION})")
+    known = {f.name: f for f in fields(cls) if f.init}
+    for key in data:
+        if key not in known:
+            raise LashgenError(f"{source}: {key}: unknown setting (known: {', '.join(known)})")
+    for key, value in list(data.items()):
+        kinds = _kinds(known[key].type)
+        if float in kinds and int not in kinds and isinstance(value, int) and not isinstance(value, bool):
+            data[key] = float(value)
+        if tuple in kinds and isinstance(value, list):
+            data[key] = tuple(value)
+    try:
+        return cls(**data)
+    except LashgenError as e:
+        raise LashgenError(f"{source}: {e}") from None
+    except TypeError as e:  # a required field missing
+        raise LashgenError(f"{source}: {e}") from None
+
+
+def option_name(name):
+    return "--" + name.replace("_", "-")
+
+
+def _default(f):
+    if f.default is not MISSING:
+        return f.default
+    if f.default_factory is not MISSING:
+        return f.default_factory()
+    return MISSING
+
+
+def _converter(f):
+    """argparse type= of a field's option: the field's parse, or int / float / str."""
+    if f.metadata.get("parse"):
+        return f.metadata["parse"]
+    kinds = _kinds(f.type)
+    return int if int in kinds and float not in kinds else float if float in kinds else str
+
+
+def add_options(parser, cls, names=None):
+    """Add an option per ``setting`` field of ``cls`` (those in ``names``, or every one marked
+    ``option``): ``--field-name``, its default, range and unit in the help. Each option's
+    argparse default is None, so ``given`` tells what the user gave from what they did not."""
+    for f in fields(cls):
+        m = f.metadata
+        if "range" not in m or (names is None and not m.get("option")) or (names is not None and f.name not in names):
+            continue
+        default = _default(f)
+        shown = "none" if default is None else ",".join(map(str, default)) if isinstance(default, (tuple, list)) \
+            else str(default)
+        unit = f" {m['unit']}" if m.get("unit") else ""
+        help_text = f"{m.get('help', '')} (default {shown}{unit}; {allowed_text(f)})".strip()
+        if bool in _kinds(f.type):
+            parser.add_argument(option_name(f.name), action="store_true", default=None, help=m.get("help", ""))
+            continue
+        extra = {} if m.get("const") is None else {"nargs": "?", "const": m["const"]}
+        parser.add_argument(option_name(f.name), dest=f.name, type=_converter(f), default=None,
+                            choices=m.get("choices"), help=help_text.replace("%", "%%"),
+                            metavar=None if m.get("choices") else f.name.split("_")[-1].upper(), **extra)
+
+
+def given(args, cls):
+    """{field: value} of the options of ``cls`` the user gave (argparse's None: not given)."""
+    return {f.name: getattr(args, f.name) for f in fields(cls)
+            if "range" in f.metadata and getattr(args, f.name, None) is not None}
+
+
+def from_options(cls, args, **fixed):
+    """``cls`` from the given options and ``fixed`` values; an error names the option."""
+    try:
+        return cls(**{**given(args, cls), **fixed})
+    except LashgenError as e:
+        text = str(e)
+        name = text.split(":")[0]
+        if name in {f.name for f in fields(cls)}:
+            text = option_name(name) + text[len(name):]
+        raise LashgenError(text) from None
