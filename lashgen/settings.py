@@ -53,8 +53,8 @@ def _kinds(annotation):
 
 
 def _num(x):
-    """A bound as people write it: 1000000, not 1e+06; 0.003 as it is."""
-    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
+    """A bound as its field writes it (10 for an int, 10.0 for a float)."""
+    return str(x)
 
 
 def allowed_text(f):
@@ -71,10 +71,12 @@ def allowed_text(f):
         what += f" >= {_num(lo)}"
     elif hi is not None:
         what += f" <= {_num(hi)}"
+    if m.get("unit"):
+        what += f" ({m['unit']})"
     if m.get("allowed"):
         what += f", {m['allowed'][1]}"
     if type(None) in kinds:
-        what += " (or null)"
+        what += ", or null"
     return what
 
 
@@ -94,24 +96,26 @@ def _bad(value, kinds):
 def check(obj, *, label=None):
     """Check every ``setting`` field of a settings dataclass instance: its type, range,
     choices and ``allowed`` test. ``label(name)`` names a field in the error (default: the
-    name itself; add_options' fields: their option)."""
+    name itself; from_options: its option)."""
     label = label or (lambda name: name)
     for f in fields(obj):
         m = f.metadata
         if "range" not in m:
             continue
         value, kinds = getattr(obj, f.name), _kinds(f.type)
-        bad = _bad(value, kinds)
-        if not bad and value is not None and isinstance(value, (int, float)) and not isinstance(value, bool):
-            lo, hi = m["range"]
-            bad = (lo is not None and value < lo) or (hi is not None and value > hi)
-        if not bad and value is not None and m.get("choices"):
-            bad = value not in m["choices"]
-        if not bad and value is not None and m.get("allowed"):
-            bad = not m["allowed"][0](value)
-        if bad:
-            unit = f" ({m['unit']})" if m.get("unit") else ""
-            raise LashgenError(f"{label(f.name)}: {value!r} must be {allowed_text(f)}{unit}")
+        unit = f" ({m['unit']})" if m.get("unit") else ""
+        if _bad(value, kinds) or (value is not None and m.get("choices") and value not in m["choices"]):
+            raise LashgenError(f"{label(f.name)}: {value!r:.60} must be {allowed_text(f)}")
+        if value is None or isinstance(value, bool) or not isinstance(value, (int, float)):
+            if value is not None and m.get("allowed") and not m["allowed"][0](value):
+                raise LashgenError(f"{label(f.name)}: {value!r:.60} must be {m['allowed'][1]}")
+            continue
+        lo, hi = m["range"]
+        if (lo is not None and value < lo) or (hi is not None and value > hi):
+            bounds = f"[{_num(lo) if lo is not None else '-inf'}, {_num(hi) if hi is not None else 'inf'}]"
+            raise LashgenError(f"{label(f.name)}: {value!r} is outside the allowed range {bounds}{unit}")
+        if m.get("allowed") and not m["allowed"][0](value):
+            raise LashgenError(f"{label(f.name)}: {value!r} must be {m['allowed'][1]}{unit}")
 
 
 def from_dict(cls, data, *, source, what="settings"):
@@ -172,8 +176,7 @@ def add_options(parser, cls, names=None):
         default = _default(f)
         shown = "none" if default is None else ",".join(map(str, default)) if isinstance(default, (tuple, list)) \
             else str(default)
-        unit = f" {m['unit']}" if m.get("unit") else ""
-        help_text = f"{m.get('help', '')} (default {shown}{unit}; {allowed_text(f)})".strip()
+        help_text = f"{m.get('help', '')} (default {shown}; {allowed_text(f)})".strip()
         if bool in _kinds(f.type):
             parser.add_argument(option_name(f.name), action="store_true", default=None, help=m.get("help", ""))
             continue

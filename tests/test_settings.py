@@ -33,7 +33,7 @@ def parser():
 def test_options_carry_the_fields_defaults_ranges_and_units():
     text = parser().format_help()
     assert "Adam iterations (default 30; an integer in [0, 1000])" in " ".join(text.split())
-    assert "(default 0.1 log units; a number in [0, 10], above 0)" in " ".join(text.split())
+    assert "(default 0.1; a number in [0.0, 10.0] (log units), above 0)" in " ".join(text.split())
     assert "{diffuse,hair}" in text and "--quiet" in text
 
 
@@ -44,9 +44,9 @@ def test_only_what_the_user_gives_replaces_a_default():
     assert from_options(Demo, parser().parse_args([])) == Demo()
 
 
-@pytest.mark.parametrize("argv, words", [(["--iterations", "5000"], "--iterations: 5000 must be an integer in [0, 1000]"),
-                                         (["--lr", "0"], "--lr: 0.0 must be a number in [0, 10], above 0 (log units)"),
-                                         (["--ratio", "2"], "--ratio: 2.0 must be a number in [0, 1] (or null)")])
+@pytest.mark.parametrize("argv, words", [(["--iterations", "5000"], "--iterations: 5000 is outside the allowed range [0, 1000]"),
+                                         (["--lr", "0"], "--lr: 0.0 must be above 0 (log units)"),
+                                         (["--ratio", "2"], "--ratio: 2.0 is outside the allowed range [0.0, 1.0]")])
 def test_a_bad_option_is_one_line_naming_it(argv, words):
     with pytest.raises(LashgenError) as e:
         from_options(Demo, parser().parse_args(argv))

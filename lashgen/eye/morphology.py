@@ -27,25 +27,12 @@ Defaults and ranges come from published measurements:
 """
 
 from dataclasses import dataclass, fields, asdict
-import math
-
 from lashgen.errors import LashgenError, where
+from lashgen.settings import check, setting
 
 APERTURES = {"open": 1.0, "half-closed": 0.5, "closed": 0.0}
 SIDES = ("left", "right")
 
-# field -> (default, low, high, unit); the morphology file uses these names
-_SPEC = {
-    "fissure_width": (27.1, 22.0, 33.0, "mm"),
-    "fissure_height": (9.7, 6.0, 14.0, "mm"),
-    "canthal_tilt": (3.5, -4.0, 14.0, "deg"),
-    "aperture": (1.0, 0.0, 1.0, "1 open, 0.5 half closed, 0 closed"),
-    "eyeball_radius": (12.0, 10.5, 13.5, "mm"),
-    "cornea_radius": (7.8, 6.8, 8.8, "mm"),
-    "iris_radius": (5.625, 5.0, 6.6, "mm"),
-    "pupil_radius": (1.8, 0.8, 4.0, "mm"),
-    "upper_lid_cover": (None, -1.0, 4.0, "mm of the visible cornea's top under the open upper lid, or null"),
-}
 # height / width of the visible cornea (11 x 11.75 mm, schematic eye): the sclera overlaps the
 # cornea more at the top and bottom than at the sides
 VISIBLE_CORNEA_ASPECT = 11.0 / 11.75
@@ -65,36 +52,29 @@ class Morphology:
     at +x and a right eye's at -x.
     """
 
-    fissure_width: float = 27.1
-    fissure_height: float = 9.7
-    canthal_tilt: float = 3.5
-    aperture: float = 1.0
-    eyeball_radius: float = 12.0
-    cornea_radius: float = 7.8
-    iris_radius: float = 5.625
-    pupil_radius: float = 1.8
-    upper_lid_cover: float | None = None
-    side: str = "left"
+    fissure_width: float = setting(27.1, 22.0, 33.0, unit="mm")
+    fissure_height: float = setting(9.7, 6.0, 14.0, unit="mm")
+    canthal_tilt: float = setting(3.5, -4.0, 14.0, unit="deg")
+    aperture: float = setting(1.0, 0.0, 1.0, unit="1 open, 0.5 half closed, 0 closed")
+    eyeball_radius: float = setting(12.0, 10.5, 13.5, unit="mm")
+    cornea_radius: float = setting(7.8, 6.8, 8.8, unit="mm")
+    iris_radius: float = setting(5.625, 5.0, 6.6, unit="mm")
+    pupil_radius: float = setting(1.8, 0.8, 4.0, unit="mm")
+    upper_lid_cover: float | None = setting(None, -1.0, 4.0,
+                                            unit="mm of the visible cornea's top under the open upper lid")
+    side: str = setting("left", choices=SIDES, help="the subject's eye")
 
     def __post_init__(self):
         self.validate()
 
     @staticmethod
     def spec():
-        """{field: (default, low, high, unit)}"""
-        return dict(_SPEC)
+        """{field: (default, low, high, unit)} of the numeric fields (from their settings)."""
+        return {f.name: (f.default, *f.metadata["range"], f.metadata["unit"]) for f in fields(Morphology)
+                if f.metadata.get("range", (None, None)) != (None, None)}
 
     def validate(self, source=None):
-        for name, (default, lo, hi, unit) in _SPEC.items():
-            value = getattr(self, name)
-            if value is None and default is None:
-                continue
-            if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value) \
-                    or not lo <= value <= hi:
-                raise LashgenError(f"{where(source, name)}: {value!r} is outside the allowed range "
-                                   f"[{lo}, {hi}] ({unit})")
-        if self.side not in SIDES:
-            raise LashgenError(f"{where(source, 'side')}: {self.side!r} is not one of {', '.join(SIDES)}")
+        check(self, label=lambda name: where(source, name))
         if self.iris_radius >= self.eyeball_radius * 0.6:
             raise LashgenError(f"{where(source, 'iris_radius')}: {self.iris_radius} must be below 0.6 x "
                                f"eyeball_radius ({0.6 * self.eyeball_radius:.2f} mm)")

@@ -133,7 +133,7 @@ def test_the_command_without_options_runs_with_the_settings_defaults_and_options
     assert settings() == AppearanceSettings()
     s = settings("--iterations", "4", "--model", "hair", "--pixel-fraction", "1")
     assert (s.iterations, s.model, s.pixel_fraction, s.spp) == (4, "hair", 1.0, AppearanceSettings().spp)
-    with pytest.raises(LashgenError, match=r"^--spp: 1 must be an integer in \[2, 4096\]$"):
+    with pytest.raises(LashgenError, match=r"^--spp: 1 is outside the allowed range \[2, 4096\]$"):
         settings("--spp", "1")
 
 
@@ -178,7 +178,7 @@ def test_bad_captures_give_clear_errors(capture, tmp_path):
         fit_appearance(tmp_path / "nowhere", settings=s, quiet=True)
     with pytest.raises(LashgenError, match=r"model: 'fur' must be one of"):
         AppearanceSettings(model="fur")
-    with pytest.raises(LashgenError, match=r"pheomelanin_ratio: -1.0 must be a number in \[0, 10\], above 0"):
+    with pytest.raises(LashgenError, match=r"pheomelanin_ratio: -1.0 is outside the allowed range \[0.0, 10.0\]"):
         AppearanceSettings(model="hair", pheomelanin_ratio=-1.0)
 
 

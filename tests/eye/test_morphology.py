@@ -53,11 +53,12 @@ def test_each_range_is_validated_at_its_ends_with_the_field_named(name):
         with pytest.raises(LashgenError) as err:
             Morphology(**{**ok, name: value})
         msg = str(err.value)
-        assert msg.startswith(f"{name}: ") and f"outside the allowed range [{lo}, {hi}] ({unit})" in msg, msg
+        assert msg.startswith(f"{name}: ") and f"[{lo}, {hi}] ({unit})" in msg, msg  # the field, its range, unit
+        assert "outside the allowed range" in msg or "must be a number" in msg, msg
 
 
 @pytest.mark.parametrize("changes,message", [
-    (dict(side="middle"), r"^side: 'middle' is not one of left, right$"),
+    (dict(side="middle"), r"^side: 'middle' must be one of left, right$"),
     (dict(eyeball_radius=10.5, iris_radius=6.4, cornea_radius=6.8), r"^iris_radius: 6.4 must be below 0.6 x eyeball_radius \(6.30 mm\)"),
     (dict(iris_radius=6.6, cornea_radius=6.8), r"^cornea_radius: 6.8 must exceed iris_radius \+ 0.3 \(6.90 mm\)"),
 ])
