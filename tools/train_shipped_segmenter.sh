@@ -74,19 +74,33 @@ fi
 
 if [[ $STAGE == photos ]]; then
   # the real-photo candidates of docs/segmenter.md ("Training for real photos"), each trained like the shipped
-  # model: (1) its data with the camera and photo pipeline on every crop; (2) data of synth's people today
-  # (natural clumping, mascara, extensions, light lashes, stray scalp hair, glasses frames) with it
+  # model: (1) its data with the camera and photo pipeline on every crop; (2) data of synth's people of that
+  # stop (natural clumping, mascara, extensions, light lashes, stray scalp hair, glasses frames) with it
   $PY -m lashgen train-segmenter --data $D/wide:120 --data $D/zoom:80 --data $D/wide512:40 \
       --out $D/models/photo.onnx --epochs 5000 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 \
       --widths 32,48,64,96,128 --stem-depth 3 --precision bf16 --max-minutes 75 --veil 0.3 --lash-fade 0.5 --photo
-  $SYNTH --n 120 --out $D/v2_wide --seed 1000
-  $SYNTH --n 80 --out $D/v2_zoom --seed 1001 --config $HERE/segmenter/zoom.json
+  # (people_v2.json: the people as they were before make-up and fringes)
+  V2="--config $HERE/segmenter/people_v2.json"
+  $SYNTH --n 120 --out $D/v2_wide --seed 1000 $V2
+  $SYNTH --n 80 --out $D/v2_zoom --seed 1001 --config $HERE/segmenter/zoom.json $V2
   $PY -m lashgen synth --width 512 --height 384 --spp 8 --lash-spp 0 --eye-spp 0 --workers 1 --quiet --no-photo --n 40 \
-      --out $D/v2_wide512 --seed 1002
+      --out $D/v2_wide512 --seed 1002 $V2
   $PY -m lashgen train-segmenter --data $D/v2_wide:120 --data $D/v2_zoom:80 --data $D/v2_wide512:40 \
       --out $D/models/people_photo.onnx --epochs 5000 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 \
       --widths 32,48,64,96,128 --stem-depth 3 --precision bf16 --max-minutes 75 --veil 0.3 --lash-fade 0.5 --photo
-  for m in photo people_photo; do
+  # (3) the people's data with half the crops through the photo pipeline, 110 minutes; (4) data of synth's
+  # people with make-up and fringes too, half the crops through the photo pipeline, 68 minutes (both side by side)
+  $PY -m lashgen train-segmenter --data $D/v2_wide:120 --data $D/v2_zoom:80 --data $D/v2_wide512:40 \
+      --out $D/models/people_photo50.onnx --epochs 5000 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 \
+      --widths 32,48,64,96,128 --stem-depth 3 --precision bf16 --max-minutes 110 --veil 0.3 --lash-fade 0.5 --photo 0.5
+  $SYNTH --n 120 --out $D/v3_wide --seed 1000
+  $SYNTH --n 80 --out $D/v3_zoom --seed 1001 --config $HERE/segmenter/zoom.json
+  $PY -m lashgen synth --width 512 --height 384 --spp 8 --lash-spp 0 --eye-spp 0 --workers 1 --quiet --no-photo --n 40 \
+      --out $D/v3_wide512 --seed 1002
+  $PY -m lashgen train-segmenter --data $D/v3_wide:120 --data $D/v3_zoom:80 --data $D/v3_wide512:40 \
+      --out $D/models/v3_photo50.onnx --epochs 5000 --size 96 --batch 8 --lr 3e-3 --seed 0 --threads 1 \
+      --widths 32,48,64,96,128 --stem-depth 3 --precision bf16 --max-minutes 68 --veil 0.3 --lash-fade 0.5 --photo 0.5
+  for m in photo people_photo people_photo50 v3_photo50; do
     $PY -m lashgen eval-segmenter $D/models/$m.onnx $D/heldout_studio640_now $D/heldout_studio640_all \
         --json $D/eval_$m.json
   done
