@@ -83,6 +83,8 @@ def docs():
 
 def candidate(a):
     record, scores = json.loads(Path(a.record).read_text()), json.loads(Path(a.eval).read_text())
+    if "sets" not in scores:  # eval-segmenter's own --json: {folder: scores, ..., "all": scores}
+        scores = {"sets": {Path(k).name: v.get("summary", v) for k, v in scores.items()}}
     out = {"label": a.label, "data": a.data, "crops": a.crops, "steps": len(record.get("step_losses", [])),
            "best_held_out_loss": record["best_held_out_loss"], "minutes": record["minutes"],
            "shipped": a.shipped, "order": a.order, "sets": scores["sets"]}

@@ -60,7 +60,8 @@ def cmd_segment(args):
     from lashgen.segment.crops import debug_pictures, segment_photo
     from lashgen.segment.infer import load_model, segment_image
 
-    load_model(args.model)
+    load_model(args.model)  # fail early on a bad --model file
+    load_model(args.model, "photos")
     out = Path(args.out)
     items = _inputs(args.images)
     out.mkdir(parents=True, exist_ok=True)

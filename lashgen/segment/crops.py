@@ -68,7 +68,7 @@ def segment_photo(image, *, model_path=None, eyes=None, flip="auto"):
     Parameters
     ----------
     image : (h, w, 3) uint8 RGB
-    model_path : ONNX file or None for the shipped model
+    model_path : ONNX file or None for the shipped photo model (infer.SHIPPED["photos"])
     eyes : list of Eye, or None to find them (``find_eyes``)
     flip : as ``segment_image``
 
@@ -89,7 +89,7 @@ def segment_photo(image, *, model_path=None, eyes=None, flip="auto"):
     for eye in eyes:
         m = crop_transform(eye)
         crop = cut(img, m)
-        a = segment_image(crop, model_path=model_path, flip=flip)
+        a = segment_image(crop, model_path=model_path, flip=flip, kind="photos")
         np.maximum(alpha, paste(a, m, img.shape), out=alpha)
         crops.append((crop, a, m))
     return alpha, eyes, crops

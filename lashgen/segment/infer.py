@@ -15,7 +15,9 @@ import numpy as np
 
 from lashgen.errors import LashgenError
 
-SHIPPED = "lashseg.onnx"
+# the shipped models: one for renders and rig views (whole images, reconstruct's built-in masks),
+# one for photos segmented eye by eye (segment.crops); docs/segmenter.md says why two
+SHIPPED = {"views": "lashseg.onnx", "photos": "lashseg_photo.onnx"}
 STRIDE = 16
 MAX_SIDE = 1024
 TILE = 1024
@@ -26,10 +28,11 @@ OVERLAP = 32
 AUTO_FLIP_BELOW = 1024
 
 
-def shipped_model_path():
-    """pathlib.Path of the model shipped inside the package, or None if it is absent."""
+def shipped_model_path(kind="views"):
+    """pathlib.Path of the model shipped inside the package for ``kind`` ('views': renders and
+    rig views; 'photos': photos eye by eye), or None if it is absent."""
     try:
-        p = Path(str(resources.files("lashgen.segment") / "models" / SHIPPED))
+        p = Path(str(resources.files("lashgen.segment") / "models" / SHIPPED[kind]))
     except (ModuleNotFoundError, TypeError):
         return None
     return p if p.is_file() else None
@@ -38,11 +41,11 @@ def shipped_model_path():
 _NETS = {}
 
 
-def load_model(model_path=None):
-    """An OpenCV DNN net for an ONNX file (default: the shipped model); cached per path.
-    A file that is not an ONNX model is a one-line LashgenError."""
+def load_model(model_path=None, kind="views"):
+    """An OpenCV DNN net for an ONNX file (default: the shipped model for ``kind``); cached per
+    path. A file that is not an ONNX model is a one-line LashgenError."""
     if model_path is None:
-        model_path = shipped_model_path()
+        model_path = shipped_model_path(kind)
         if model_path is None:
             raise LashgenError("no segmenter model shipped in this install: give --model FILE "
                                "(lashgen train-segmenter makes one)")
@@ -110,13 +113,13 @@ def predict_tiled(net, image, *, tile=TILE, overlap=OVERLAP, where="model"):
     return out[:h, :w]
 
 
-def segment_image(image_srgb_uint8, *, model_path=None, max_side=MAX_SIDE, tile=TILE, flip="auto"):
+def segment_image(image_srgb_uint8, *, model_path=None, max_side=MAX_SIDE, tile=TILE, flip="auto", kind="views"):
     """Lash alpha of one photo.
 
     Parameters
     ----------
     image_srgb_uint8 : (h, w, 3) uint8 RGB (sRGB encoded)
-    model_path : ONNX file or None for the shipped model
+    model_path : ONNX file or None for the shipped model of ``kind`` ('views' or 'photos')
     max_side : int, the image is processed scaled so that its longer side is at most this
     tile : int, tile side in pixels at the processing scale (multiple of 16)
     flip : True: also run the mirrored image and average the two alphas (twice the time;
@@ -133,7 +136,7 @@ def segment_image(image_srgb_uint8, *, model_path=None, max_side=MAX_SIDE, tile=
         raise LashgenError(f"flip: expected True, False or 'auto', got {flip!r}")
     if img.ndim != 3 or img.shape[2] != 3 or img.dtype != np.uint8:
         raise LashgenError(f"image: expected (h, w, 3) uint8 RGB, got {img.dtype} {img.shape}")
-    net = load_model(model_path)
+    net = load_model(model_path, kind)
     where = str(model_path) if model_path is not None else "shipped model"
     h, w = img.shape[:2]
     scale = min(1.0, float(max_side) / max(h, w))

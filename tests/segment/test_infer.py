@@ -95,13 +95,15 @@ def test_a_model_file_that_is_not_one(tmp_path):
         infer.load_model(tmp_path / "missing.onnx")
 
 
-def test_the_model_ships_inside_the_package():
-    p = infer.shipped_model_path()
-    assert p is not None, "lashgen/segment/models/lashseg.onnx is missing from the install"
+@pytest.mark.parametrize("kind", ["views", "photos"])
+def test_the_models_ship_inside_the_package(kind):
+    p = infer.shipped_model_path(kind)
+    assert p is not None, f"lashgen/segment/models/{infer.SHIPPED[kind]} is missing from the install"
     assert p.is_file() and p.suffix == ".onnx" and p.parent.parent == Path(infer.__file__).parent
 
 
-def test_the_shipped_model_marks_painted_lashes_and_not_the_skin_around_them():
+@pytest.mark.parametrize("kind", ["views", "photos"])
+def test_the_shipped_models_mark_painted_lashes_and_not_the_skin_around_them(kind):
     import cv2
 
     rng = np.random.default_rng(0)
@@ -110,7 +112,7 @@ def test_the_shipped_model_marks_painted_lashes_and_not_the_skin_around_them():
     for x in range(40, 120, 10):  # eight dark straight strokes, 2 px wide, as lashes at this scale
         cv2.line(img, (x, 100), (x + 15, 20), (40, 30, 25), 2, cv2.LINE_AA)
         cv2.line(lashes, (x, 100), (x + 15, 20), 1, 2)
-    a = infer.segment_image(img)
+    a = infer.segment_image(img, kind=kind)
     assert a.shape == (120, 160) and 0 <= a.min() and a.max() <= 1
     assert a[lashes > 0].mean() > 0.6  # the strokes are marked
     assert a[:, :30].mean() < 0.02 and a[lashes == 0].mean() < 0.15  # the bare skin is not
