@@ -30,20 +30,22 @@ def test_edits_and_previews_survive_a_killed_preview_worker_and_leave_no_process
                 img = client.preview(version - 1, ANY_SPP, timeout=180 if i == 0 else 60)
                 assert img is not None and img["version"] == version and img["png"][:4] == b"\x89PNG"
         (worker,) = preview_workers(process.pid)
-        # an edit, and its render's worker killed
-        version = client.post("/api/seed", {"seed": 5})["state"]["version"]
+        # an edit, and its render's worker killed (at 24x18 its first image may be out already)
+        client.post("/api/seed", {"seed": 5})
         time.sleep(0.2)
         os.kill(worker, signal.SIGKILL)
-        img = None
         t0 = time.monotonic()
-        while img is None and time.monotonic() - t0 < 180:
-            img = client.preview(version - 1, ANY_SPP, timeout=10)
-        assert img is not None and img["version"] == version
+        while preview_workers(process.pid) in ([], [worker]) and time.monotonic() - t0 < 60:
+            time.sleep(0.2)
         (restarted,) = preview_workers(process.pid)
         assert restarted != worker
+        # the next edit's preview comes from the new worker
+        version = client.post("/api/seed", {"seed": 6})["state"]["version"]
+        img = client.preview(version - 1, ANY_SPP, timeout=180)
+        assert img is not None and img["version"] == version
         # and the session goes on where it was
         out = client.post("/api/undo", {})
-        assert out["state"]["seed"] == 0 and out["state"]["version"] == version + 1
+        assert out["state"]["seed"] == 5 and out["state"]["version"] == version + 1
         assert client.preview(version, ANY_SPP, timeout=60)["version"] == version + 1
         family = process_tree(process.pid)
     finally:
