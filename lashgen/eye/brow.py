@@ -365,6 +365,16 @@ STRAY_RADIUS = (0.03, 0.05)  # mm: scalp hair is 60-100 um thick (terminal hair,
 STRAY_LIFT = (1.0, 6.0)  # mm a lock hangs in front of the skin (and of the cornea) beneath it
 
 
+def _hair_frame(eye):
+    """Where hair in front of a procedural eye lies: (its SkinSurface, the z of the frontmost
+    mesh that is not skin, the canthi's middle), or None for a registered mesh."""
+    features = skin_features(eye)
+    if features is None or "skin" not in eye.meshes:
+        return None
+    front = max(float(np.asarray(m.vertices)[:, 2].max()) for k, m in eye.meshes.items() if k != "skin")
+    return SkinSurface(eye), front, 0.5 * (features.medial_canthus + features.lateral_canthus)
+
+
 def stray_hairs(eye, rng, drawn):
     """Scalp hair fallen across the eye, for training images whose hair is not lash: ``drawn``
     (``synth``'s per-sample draw: ``locks``, ``hairs`` per lock, ``length`` (mm) and
@@ -372,12 +382,10 @@ def stray_hairs(eye, rng, drawn):
     eye region, each hanging a few mm in front of the skin and the cornea beneath it. Returns
     a Hairs kind dict (points (n, STRAY_POINTS, 3), radii, melanin (n, 2)) in the eye frame, or
     None for a registered mesh."""
-    features = skin_features(eye)
-    if features is None or "skin" not in eye.meshes:
+    frame = _hair_frame(eye)
+    if frame is None:
         return None
-    surface = SkinSurface(eye)
-    front = max(float(np.asarray(m.vertices)[:, 2].max()) for k, m in eye.meshes.items() if k != "skin")
-    centre = 0.5 * (features.medial_canthus + features.lateral_canthus)
+    surface, front, centre = frame
     s = np.linspace(0.0, 1.0, STRAY_POINTS)
     pts, radii = [], []
     for _ in range(int(drawn["locks"])):
@@ -422,12 +430,10 @@ def fringe_hairs(eye, rng, drawn):
     30-50 mm above the eye to a ragged hem, lying on the skin a little in front of it, in front of
     the cornea where they hang over the eye. Returns a Hairs kind dict (points (n, FRINGE_POINTS,
     3), radii, melanin (n, 2)) in the eye frame, or None for a registered mesh."""
-    features = skin_features(eye)
-    if features is None or "skin" not in eye.meshes:
+    frame = _hair_frame(eye)
+    if frame is None:
         return None
-    surface = SkinSurface(eye)
-    front = max(float(np.asarray(m.vertices)[:, 2].max()) for k, m in eye.meshes.items() if k != "skin")
-    centre = 0.5 * (features.medial_canthus + features.lateral_canthus)
+    surface, front, centre = frame
     n = max(int(drawn["hairs"]), 1)
     slant = np.radians(float(drawn["slant"]))
     # each hair: where it crosses the hem, its own slant and sweep, how far it hangs past the hem
