@@ -10,7 +10,7 @@ from pathlib import Path
 from lashgen.errors import LashgenError
 
 # the packages whose commands.py registers sub-commands, in the order --help lists them
-COMMAND_PACKAGES = ("model", "eye", "synth", "capture", "reconstruct", "appearance", "estimate", "edit", "segment")
+COMMAND_PACKAGES = ("model", "eye", "synth", "capture", "reconstruct", "appearance", "estimate", "edit", "segment", "study")
 EYE_HELP = ("eye region: a morphology JSON, an annotation JSON or a registered mesh (OBJ/PLY with "
             "<stem>.lashgen.json beside it); default: the built-in default eye")
 

@@ -88,7 +88,11 @@ STREAMS: dict[str, Stream] = {
     "synth.photo": Stream(406, ("index",), "a sample's lens and photo-processing steps (lashgen.photo.degrade)"),
     # reconstruct/
     "reconstruct.seeds_2d": Stream(800, ("view",), "second-pass seeds of the 2D lash growing"),
-    # synth/ 400-499, model/ 500-599, estimate/ 600-699, eye/ 700-799, reconstruct/ 800-899
+    # study/
+    "study.person": Stream(900, ("person",), "a study person's true lash-set parameters (from the generating prior)"),
+    "study.capture": Stream(901, ("person",), "a study person's capture seed (eye, look, photos' noise)"),
+    "study.bootstrap": Stream(902, (), "the study's bootstrap resamples of its people"),
+    # synth/ 400-499, model/ 500-599, estimate/ 600-699, eye/ 700-799, reconstruct/ 800-899, study/ 900-999
 }
 
 

@@ -27,7 +27,7 @@ MAX_TASK_RETRIES = 0  # a call on a dead actor fails at once; the driver resubmi
 FORWARDED_ENV = ("LASHGEN_VARIANT", "LASHGEN_DEBUG", "DRJIT_LIBLLVM_PATH")
 
 
-def _ray():
+def import_ray():
     try:
         import ray
     except ImportError:
@@ -68,9 +68,9 @@ def _alive(pid):
     return True
 
 
-def _ensure_ray(address, log):
+def connect_ray(address, log):
     """Connect to (or start) Ray; returns True when this call started the connection."""
-    ray = _ray()
+    ray = import_ray()
     if ray.is_initialized():
         return False
     if address is None and not os.environ.get("RAY_ADDRESS"):
@@ -93,9 +93,9 @@ class RayPool:
             raise LashgenError(f"--cpus-per-worker: {cpus:g} must be > 0")
         if gpus < 0:
             raise LashgenError(f"--gpus-per-worker: {gpus:g} must be >= 0")
-        ray = _ray()
+        ray = import_ray()
         self.ray = ray
-        self.owns = _ensure_ray(address, log)
+        self.owns = connect_ray(address, log)
         if workers is None:
             res = ray.cluster_resources()
             fits = [int(res.get("CPU", 0) // cpus)] + ([int(res.get("GPU", 0) // gpus)] if gpus > 0 else [])

@@ -1,0 +1,47 @@
+"""The closed-loop study's figure: per lid and profile, the generating prior's mean and its
+population band (mean +- 2 subject sd) against the recovered mean and its 95 % bootstrap
+interval, with the mean of the people's true profiles between them."""
+
+import io
+
+import numpy as np
+
+from lashgen.fileio import atomic_write_bytes
+from lashgen.model.params import UNITS
+from lashgen.model.profiles import KNOTS
+
+PANELS = ("density", "length", "curvature", "pitch", "thickness", "eumelanin")
+LASH_PROFILES = ("thickness", "eumelanin")  # along the lash, root -> tip; the rest along the lid
+
+
+def profiles_figure(prior, path, *, panels=PANELS, dpi=110):
+    """Write the figure of a study report's ``prior`` comparison to ``path`` (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib.figure import Figure
+
+    lids = list(prior)
+    fig = Figure(figsize=(3.0 * len(panels), 2.6 * len(lids)), layout="constrained")
+    axes = np.atleast_2d(fig.subplots(len(lids), len(panels)))
+    for r, lid in enumerate(lids):
+        for c, name in enumerate(panels):
+            ax, e = axes[r, c], prior[lid][name]
+            band = np.array(e["generating_band"])
+            ax.fill_between(KNOTS, band[0], band[1], color="0.85", label="generating: mean +- 2 subject sd")
+            ax.plot(KNOTS, e["generating"], color="k", lw=1.5, label="generating mean")
+            ax.plot(KNOTS, e["truth"], color="0.4", lw=1, ls="--", label="the people's true mean")
+            lo, hi = np.array(e["recovered_interval"])
+            ax.fill_between(KNOTS, lo, hi, color="tab:orange", alpha=0.35, label="recovered: 95 % interval")
+            ax.plot(KNOTS, e["recovered"], color="tab:orange", lw=1.5, label="recovered mean")
+            unit = UNITS.get(name, "").split(",")[0]
+            ax.set_title(f"{lid} {name}" + ("" if e["inside"] else " (miss)"), fontsize=9,
+                         color="k" if e["inside"] else "tab:red")
+            ax.set_xlabel("along the lash" if name in LASH_PROFILES else "u (inner -> outer corner)", fontsize=8)
+            ax.set_ylabel(unit, fontsize=8)
+            ax.tick_params(labelsize=7)
+    axes[0, 0].legend(fontsize=6, loc="best")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    atomic_write_bytes(path, buf.getvalue())
+    return path
