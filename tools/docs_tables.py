@@ -65,7 +65,60 @@ def segmenter_candidates():
     return head + [r for _, r in sorted(rows)]
 
 
-TABLES = {"edit_session": edit_session, "segmenter_candidates": segmenter_candidates}
+def reconstruct_views():
+    """docs/results/reconstruct_views_*.json (tools/bench_view_count.py): P / R / F1 by views,
+    without and with the cross-view support check."""
+    rows = ["| capture | masks | views | no check: P / R / F1 | cross-view check: P / R / F1 | lashes (truth) |",
+            "|---|---|---|---|---|---|"]
+    for path in sorted(RESULTS.glob("reconstruct_views_*.json")):
+        d = json.loads(path.read_text())
+        runs = {(r["masks"], r["views"], r["min_view_support"] > 0): r for r in d["runs"]}
+        for (masks, views, check), r in sorted(runs.items(), key=lambda kv: (kv[0][0] != "truth", kv[0][1])):
+            if check:
+                continue
+            c = runs.get((masks, views, True))
+            prf = "{precision:.3f} / {recall:.3f} / {f1:.3f}"
+            rows.append(f"| {d['name']} | {masks} | {views} | {prf.format(**r)} | "
+                        f"{'—' if c is None else '**' + prf.format(**c) + '**'} | "
+                        f"{r['lashes']} -> {'—' if c is None else c['lashes']} ({r['truth_lashes']}) |")
+    return rows
+
+
+def study():
+    """docs/results/study_*.json (a closed-loop study's report.json): the per-person targets,
+    the stage losses and the cost, one block of rows per study."""
+    rows = ["| study | lid | count within 15 % | length within 10 % | curvature within 20 % | median count / length / "
+            "curvature error | profiles recovered |", "|---|---|---|---|---|---|---|"]
+    for path in sorted(RESULTS.glob("study_*.json")):
+        d = json.loads(path.read_text())
+        if "targets" not in d:
+            continue
+        s = d["settings"]
+        name = (f"{d['finished']} people, {s['resolution'][0]}x{s['resolution'][1]}, {s['views']} views, "
+                f"{s['masks']} masks, fit at {s['fit_scale']:g}")
+        for lid, t in d["targets"].items():
+            inside = sum(e["inside"] for e in d["prior"][lid].values())
+            errs = " / ".join(f"{t[q]['median_error']:+.1%}" for q in ("count", "length", "curvature"))
+            rows.append(f"| {name} | {lid} | {t['count']['met']} / {t['count']['of']} | "
+                        f"{t['length']['met']} / {t['length']['of']} | {t['curvature']['met']} / "
+                        f"{t['curvature']['of']} | {errs} | {inside} / {len(d['prior'][lid])} |")
+    return rows
+
+
+def study_cost():
+    rows = ["| study | capture | reconstruct | appearance | model | a person |", "|---|---|---|---|---|---|"]
+    for path in sorted(RESULTS.glob("study_*.json")):
+        d = json.loads(path.read_text())
+        c, s = d["cost"], d["settings"]
+        cell = lambda k: "—" if c[k]["median_s"] is None else f"{c[k]['median_s'] / 60:.1f} min"  # noqa: E731
+        rows.append(f"| {s['resolution'][0]}x{s['resolution'][1]}, {s['spp']} spp, fit at {s['fit_scale']:g} | "
+                    f"{cell('capture')} | {cell('reconstruct')} | {cell('appearance')} | {cell('model')} | "
+                    f"{cell('person')} |")
+    return rows
+
+
+TABLES = {"edit_session": edit_session, "segmenter_candidates": segmenter_candidates,
+          "reconstruct_views": reconstruct_views, "study": study, "study_cost": study_cost}
 
 
 def render(text):

@@ -189,6 +189,29 @@ def match_view(ref_index, maps, lashes2d, depth_range, settings, *, dilated=None
     return cloud, {"segments": int(len(centres)), "matched": int(len(pts))}
 
 
+def cross_view_support(cloud, *, radius, offset, max_angle_deg=20.0):
+    """(n,) number of other reference views whose cloud holds a point of the same lash as
+    each point: within ``radius`` mm, at most ``offset`` mm off its line, directions within
+    ``max_angle_deg``. A true lash point is found again when another view is the
+    reference; a false epipolar match (a ray through one lash meeting another lash in the
+    other view) lands where the other views' own matches do not."""
+    n = len(cloud)
+    if n == 0:
+        return np.zeros(0, int)
+    pairs = cKDTree(cloud.points).query_pairs(radius, output_type="ndarray")
+    i, j = pairs[:, 0], pairs[:, 1]
+    di = cloud.directions[i]
+    d = cloud.points[j] - cloud.points[i]
+    off = np.linalg.norm(d - np.sum(d * di, axis=1)[:, None] * di, axis=1)
+    ok = (cloud.view[i] != cloud.view[j]) & (off <= offset) \
+        & (np.abs(np.sum(di * cloud.directions[j], axis=1)) >= np.cos(np.radians(max_angle_deg)))
+    i, j = i[ok], j[ok]
+    seen = np.zeros((n, int(cloud.view.max()) + 1), bool)
+    seen[i, cloud.view[j]] = True
+    seen[j, cloud.view[i]] = True
+    return seen.sum(axis=1)
+
+
 def affinity(pi, di, pj, dj):
     """Seed eq. 1: |di.dj| |di.e| |dj.e| with e the unit vector from pi to pj.
     Broadcasts over leading axes; 0 where the points coincide."""

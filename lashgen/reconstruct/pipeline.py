@@ -132,12 +132,21 @@ def run_reconstruction(capture_dir, *, masks="builtin", views=None, settings=Non
         prog(i + 1, len(vmaps))
     cloud = match3d.PointCloud.concat(clouds)
     del dil
+    matched = len(cloud)
+    if s.min_view_support > 0 and len(vmaps) > 1:
+        # the tolerances in mm, and at least a few pixels where the views are coarse
+        px = float(np.median([v.camera.mm_per_px(np.linalg.norm(anchors.mean(0) - v.camera.origin))
+                              for v in vmaps]))
+        support = match3d.cross_view_support(cloud, radius=max(s.support_radius_mm, s.support_radius_px * px),
+                                             offset=max(s.support_offset_mm, s.support_offset_px * px))
+        cloud = cloud.subset(support >= min(s.min_view_support, len(vmaps) - 1))
     cloud.confidence = match3d.confidence(cloud.points, cloud.directions, k=s.confidence_k)
     raw_cloud = cloud
     cloud = cloud.subset(cloud.confidence >= s.min_confidence)
     report["stages"]["match3d"] = {"seconds": prog.done(), "cpu_seconds": prog.cpu,
                                    "segments": int(sum(c["segments"] for c in c4)),
-                                   "points": len(raw_cloud), "points_confident": len(cloud)}
+                                   "points_matched": matched, "points": len(raw_cloud),
+                                   "points_confident": len(cloud)}
 
     # 5: 3D growing
     prog.start("grow3d")

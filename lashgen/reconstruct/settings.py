@@ -48,6 +48,14 @@ class ReconstructSettings:
     segment_mm: float = _f(0.3, 0.01, 5.0, "mm, length of the 3D segment checked on the maps")
     max_orientation_error_deg: float = _f(15.0, 0.0, 90.0, "deg, largest mean error of a 3D segment's projected "
                                                            "direction vs the orientation maps")
+    # -- cross-view support: each point found again from another reference view ------------
+    min_view_support: int = _f(1, 0, 11, "other reference views that must find a point again (0: no check)")
+    support_radius_mm: float = _f(0.3, 0.01, 5.0, "mm, how far along a lash the point found again may lie "
+                                                  "(at least support_radius_px pixels)")
+    support_radius_px: float = _f(10.0, 0.0, 100.0, "px of the views at the lashes' depth, the least radius")
+    support_offset_mm: float = _f(0.05, 0.001, 1.0, "mm, how far off the point's line it may lie "
+                                                   "(at least support_offset_px pixels)")
+    support_offset_px: float = _f(1.5, 0.0, 20.0, "px of the views at the lashes' depth, the least offset")
     # -- confidence (seed eqs. 1-2) --------------------------------------------------------
     confidence_k: int = _f(150, 1, 2000, "neighbours of the confidence (seed: 150)")
     min_confidence: float = _f(0.2, 0.0, 1.0, "points below this confidence are dropped (seed: 0.2)")

@@ -51,3 +51,21 @@ def test_confidence_separates_a_line_from_scattered_points():
     dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
     c = match3d.confidence(np.concatenate([line, noise]), dirs, k=50)
     assert c[:200].min() > 0.9 and np.median(c[200:]) < 0.2
+
+
+def test_cross_view_support_keeps_points_found_from_two_views_and_drops_a_lone_false_match():
+    t = np.linspace(0, 2, 21)[:, None]
+    lash = np.array([0.0, 0.0, 0.0]) + t * np.array([0.0, 1.0, 0.0])
+    along = np.tile([0.0, 1.0, 0.0], (21, 1))
+    # view 0 and view 1 each found the lash (view 1's points 0.02 mm off the line, between view 0's);
+    # view 0 also holds a false match 0.5 mm away, which no other view found
+    points = np.vstack([lash, lash[:-1] + [0.02, 0.05, 0.0], [[0.5, 1.0, 0.0]]])
+    dirs = np.vstack([along, along[:-1], [[0.0, 1.0, 0.0]]])
+    view = np.array([0] * 21 + [1] * 20 + [0])
+    cloud = match3d.PointCloud(points, dirs, np.ones(len(points)), view, np.full(len(points), np.nan))
+    support = match3d.cross_view_support(cloud, radius=0.3, offset=0.05)
+    assert (support[:41] == 1).all() and support[41] == 0
+    # a point of the same lash whose direction is 45 deg off does not count
+    turned = match3d.PointCloud(points[[0, 21]], np.array([[0.0, 1.0, 0.0], [0.0, 0.7071, 0.7071]]), np.ones(2),
+                        np.array([0, 1]), np.full(2, np.nan))
+    assert (match3d.cross_view_support(turned, radius=0.3, offset=0.05) == 0).all()

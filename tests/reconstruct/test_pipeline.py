@@ -99,9 +99,14 @@ def test_bad_inputs_are_one_line_and_damage_nothing(capture, tmp_path, capsys):
 
 
 def test_reconstruct_reads_real_capture_output(capture_output, tmp_path):
+    # at 512x384, 2 spp and 3 views the few lashes found are mostly false (P 0.18 with the true
+    # mattes) and the cross-view check rightly keeps none; this test is about reading the files
+    settings = tmp_path / "settings.json"
+    settings.write_text(json.dumps({"version": 1, "min_view_support": 0}))
     for masks in ("truth", "builtin"):
         out = tmp_path / f"{masks}.json"
-        assert main(["reconstruct", str(capture_output), "--out", str(out), "--masks", masks, "--quiet"]) == 0
+        assert main(["reconstruct", str(capture_output), "--out", str(out), "--masks", masks, "--quiet",
+                     "--settings", str(settings)]) == 0
         strands = read_strands(out)
         report = json.loads((tmp_path / f"{masks}.report.json").read_text())
         assert report["masks"].split(":")[0] == masks and len(strands) > 0
