@@ -131,14 +131,16 @@ def from_dict(cls, data, *, source, what="settings"):
     for key in data:
         if key not in known:
             raise LashgenError(f"{source}: {key}: unknown setting (known: {', '.join(known)})")
-    for key, value in list(data.items()):
+    typed = dict(data)  # ints of float fields as floats, lists of tuple fields as tuples
+    for key, value in data.items():
         kinds = _kinds(known[key].type)
         if float in kinds and int not in kinds and isinstance(value, int) and not isinstance(value, bool):
-            data[key] = float(value)
+            typed[key] = float(value)
         if tuple in kinds and isinstance(value, list):
-            data[key] = tuple(value)
+            typed[key] = data[key] = tuple(value)
     try:
-        return cls(**data)
+        cls(**data)  # checked as written, so that an error quotes the file's own value
+        return cls(**typed)
     except LashgenError as e:
         raise LashgenError(f"{source}: {e}") from None
     except TypeError as e:  # a required field missing

@@ -28,7 +28,7 @@ Defaults and ranges come from published measurements:
 
 from dataclasses import dataclass, fields, asdict
 from lashgen.errors import LashgenError, where
-from lashgen.settings import check, setting
+from lashgen.settings import check, from_dict, setting
 
 APERTURES = {"open": 1.0, "half-closed": 0.5, "closed": 0.0}
 SIDES = ("left", "right")
@@ -112,27 +112,13 @@ class Morphology:
     def from_dict(cls, data, *, source=None):
         """Build from a morphology file's content; unknown or ill-typed fields are errors.
         ``aperture`` may also be one of 'open', 'half-closed', 'closed'."""
-        if not isinstance(data, dict):
-            raise LashgenError(f"{where(source, '')}: a morphology file holds a JSON object")
-        data = dict(data)
-        version = data.pop("version", FORMAT_VERSION)
-        if version != FORMAT_VERSION:
-            raise LashgenError(f"{where(source, 'version')}: {version!r} is not supported (expected {FORMAT_VERSION})")
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise LashgenError(f"{where(source, unknown[0])}: unknown field (allowed: {', '.join(sorted(known))})")
-        if isinstance(data.get("aperture"), str):
+        if isinstance(data, dict) and isinstance(data.get("aperture"), str):
             name = data["aperture"]
             if name not in APERTURES:
                 raise LashgenError(f"{where(source, 'aperture')}: {name!r} is not one of "
                                    f"{', '.join(APERTURES)} or a number in [0, 1]")
-            data["aperture"] = APERTURES[name]
-        try:
-            return cls(**data)
-        except LashgenError as e:
-            # re-raise with the file name in front
-            raise LashgenError(f"{source}: {e}" if source else str(e)) from None
+            data = {**data, "aperture": APERTURES[name]}
+        return from_dict(cls, data, source=source or "morphology", what="a morphology file")
 
     def replace(self, **changes):
         return Morphology(**{**asdict(self), **changes})

@@ -82,10 +82,10 @@ def test_file_round_trip_and_named_apertures():
 
 @pytest.mark.parametrize("data,message", [
     ({"version": 2}, r"^eye.json: version: 2 is not supported \(expected 1\)"),
-    ({"colour": "blue"}, r"^eye.json: colour: unknown field \(allowed: aperture, canthal_tilt"),
+    ({"colour": "blue"}, r"^eye.json: colour: unknown setting \(known: fissure_width, fissure_height, canthal_tilt, aperture"),
     ({"aperture": "squint"}, r"^eye.json: aperture: 'squint' is not one of open, half-closed, closed or a number"),
     ({"fissure_height": 20}, r"^eye.json: fissure_height: 20 is outside the allowed range \[6.0, 14.0\] \(mm\)$"),
-    ([1, 2], r"^eye.json: a morphology file holds a JSON object"),
+    ([1, 2], r"^eye.json: a morphology file must be a JSON object"),
 ])
 def test_bad_files_are_one_line_errors_naming_file_and_field(data, message):
     with pytest.raises(LashgenError, match=message) as err:

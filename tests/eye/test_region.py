@@ -95,7 +95,7 @@ def test_morphology_validation_names_field_and_range():
         Morphology(side="middle")
     with pytest.raises(LashgenError, match=r"eye.json: aperture: 'wide' is not one of"):
         Morphology.from_dict({"aperture": "wide"}, source="eye.json")
-    with pytest.raises(LashgenError, match=r"eye.json: colour: unknown field"):
+    with pytest.raises(LashgenError, match=r"eye.json: colour: unknown setting"):
         Morphology.from_dict({"colour": 1}, source="eye.json")
     assert Morphology.from_dict({"aperture": "half-closed"}).aperture == 0.5
 
