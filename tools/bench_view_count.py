@@ -53,13 +53,13 @@ def figure(results, path):
     fig = Figure(figsize=(9, 3.4), layout="constrained")
     axes = fig.subplots(1, 2)
     for res, colour in zip(results, ("tab:blue", "tab:orange", "tab:green", "tab:purple")):
-        for support, style in ((0, "--"), (1, "-")):
+        for support, style, marker in ((0, "--", "s"), (1, "-", "o")):
             rows = sorted((r for r in res["runs"] if r["masks"] == "truth" and r["min_view_support"] == support),
                           key=lambda r: r["views"])
             label = f"{res['name']}, {'cross-view check' if support else 'no check'}"
             for ax, key in zip(axes, ("precision", "f1")):
-                ax.plot([r["views"] for r in rows], [r[key] for r in rows], style, marker="o", color=colour,
-                        label=label)
+                ax.plot([r["views"] for r in rows], [r[key] for r in rows], style, marker=marker, color=colour,
+                        mfc="white" if support == 0 else colour, label=label)
     for ax, key in zip(axes, ("precision", "F1")):
         ax.set_xlabel("views")
         ax.set_ylabel(f"{key} at (0.2 mm, 20 deg)")
