@@ -70,6 +70,7 @@ class StudySettings:
                          help="reconstruction's lash maps: the built-in segmenter or the capture's truth mattes")
     fit_iterations: int = setting(30, 0, 100000, help="fit-appearance's Adam iterations")
     fit_scale: float = setting(1.0, 0.1, 1.0, help="fit-appearance at this share of the captures' width")
+    fit_views: int = setting(0, 0, 12, help="views fit-appearance renders per iteration (0: every view)")
     bootstrap: int = setting(2000, 100, 1000000, help="bootstrap resamples of the people for the intervals")
 
     def __post_init__(self):
@@ -133,7 +134,7 @@ def _appearance(settings, i, pdir):
     size = None if settings.fit_scale >= 1.0 else (max(16, round(w * settings.fit_scale)),
                                                     max(16, round(h * settings.fit_scale)))
     fit_settings = AppearanceSettings(model=settings.lash_model, iterations=settings.fit_iterations,
-                                      resolution=size)
+                                      resolution=size, views_per_iteration=settings.fit_views)
     result = fit_appearance(pdir / "capture", strands_path=pdir / "strands.json", settings=fit_settings, quiet=True)
     write_result(result, pdir / "strands.json", pdir / "appearance.json", report_path=pdir / "appearance.report.json")
 

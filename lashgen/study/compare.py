@@ -312,7 +312,7 @@ def report_markdown(report):
     s = report["settings"]
     lines.append(f"Captures {s['resolution'][0]}x{s['resolution'][1]} at {s['spp']} spp, {s['views']} views, "
                  f"{s['masks']} masks, {s['lash_model']} lashes, fit-appearance {s['fit_iterations']} iterations at "
-                 f"{s['fit_scale']:g} of the width; seed {s['seed']}.")
+                 f"{s['fit_scale']:g} of the width ({s.get('fit_views') or 'every'} views an iteration); seed {s['seed']}.")
     for name, st in report["stopped"].items():
         lines.append(f"- {name} stopped at {st['stage']}: {st['error']}")
     if "prior" not in report:
