@@ -49,10 +49,18 @@ def run(edits, previews, size, seed, kill_at):
                 (worker,) = preview_workers(process.pid)
                 os.kill(worker, signal.SIGKILL)
                 k0 = time.monotonic()
+                # the killed worker's image of this version may be out already: wait for the new
+                # worker, then time the preview of a new edit, which only it can render
+                while preview_workers(process.pid) in ([], [worker]) and time.monotonic() - k0 < 120:
+                    time.sleep(0.05)
+                k1 = time.monotonic()
+                client.request("/api/edit", random_edit(rng, schema))
+                version = client.get("/api/state")["state"]["version"]
                 img = client.preview(version - 1, ANY_SPP, timeout=300)
-                restart = {"edit": i, "seconds_to_next_preview": round(time.monotonic() - k0, 2),
+                restart = {"edit": i, "seconds_to_new_worker": round(k1 - k0, 2),
+                           "seconds_to_next_preview": round(time.monotonic() - k0, 2),
                            "preview_version": None if img is None else img["version"], "version": version,
-                           "new_worker": preview_workers(process.pid) != [worker]}
+                           "new_worker": preview_workers(process.pid) not in ([], [worker])}
             elif i % every == 0 and len(preview_s) < previews:
                 p0 = time.monotonic()
                 img = client.preview(version - 1, ANY_SPP, timeout=300)
