@@ -12,13 +12,13 @@ is never touched: what a photo blurs is still lash.
 Plain numpy and OpenCV, so synth's workers and the segmenter's training share it.
 """
 
-from dataclasses import field, make_dataclass
+from dataclasses import dataclass, fields
 
 import cv2
 import numpy as np
 
-from lashgen.errors import LashgenError
 from lashgen.image import add_sensor_noise, srgb_decode, srgb_encode
+from lashgen.settings import check, from_dict, range_setting, setting
 
 
 def _linear(image):
@@ -135,69 +135,59 @@ def jpeg(image, quality):
     return cv2.imdecode(buf, cv2.IMREAD_COLOR)[..., ::-1].astype(np.float32) / 255.0
 
 
-# step -> (default, allowed bounds, meaning): p_* the probability that a photo gets the step, the
-# others a [low, high] range drawn uniform (iso and resample log-uniform). The one list of
-# these settings: PhotoSettings and synth's ``photo`` config section are made from it.
-PHOTO_SPEC = {
-    "p_defocus": (0.25, (0.0, 1.0), "probability of lens defocus (else of motion blur, p_motion)"),
-    "defocus_radius": ([0.6, 2.5], (0.3, 50.0), "px, disk radius"),
-    "p_motion": (0.15, (0.0, 1.0), "probability of camera shake"),
-    "motion_length": ([2.0, 7.0], (1.0, 100.0), "px"),
-    "p_aberration": (0.4, (0.0, 1.0), "probability of lateral chromatic aberration"),
-    "aberration": ([0.3, 2.0], (0.0, 20.0), "px, red-blue offset at the corners"),
-    "p_vignette": (0.4, (0.0, 1.0), "probability of vignetting"),
-    "vignette": ([0.1, 0.5], (0.0, 0.95), "linear light lost at the farthest corner"),
-    "p_exposure": (0.6, (0.0, 1.0), "probability of an exposure error (training only: synth has its own)"),
-    "exposure_ev": ([-1.3, 1.0], (-5.0, 5.0), "stops, under- and over-exposure (highlights clip)"),
-    "iso": ([100.0, 6400.0], (25.0, 102400.0), "sensor noise at this ISO, log-uniform (training only)"),
-    "p_demosaic": (0.5, (0.0, 1.0), "probability of an RGGB Bayer mosaic, demosaiced bilinearly"),
-    "p_white_balance": (0.6, (0.0, 1.0), "probability of a white balance set for another light"),
-    "white_balance": ([0.75, 1.3], (0.2, 5.0), "per-channel linear gain"),
-    "p_tone": (0.6, (0.0, 1.0), "probability of a tone curve"),
-    "tone": ([-0.3, 0.8], (-1.0, 1.0), "S-curve strength (< 0 flattens)"),
-    "p_sharpen": (0.5, (0.0, 1.0), "probability of unsharp masking (light and dark halos)"),
-    "sharpen_amount": ([0.3, 1.5], (0.0, 5.0), ""),
-    "sharpen_radius": ([0.6, 2.0], (0.3, 10.0), "px"),
-    "p_resample": (0.25, (0.0, 1.0), "probability of a photo app's shrink and enlargement"),
-    "resample": ([0.2, 0.8], (0.02, 1.0), "size kept before enlarging back, log-uniform"),
-    "p_jpeg": (0.6, (0.0, 1.0), "probability of JPEG compression"),
-    "jpeg_quality": ([50.0, 95.0], (10.0, 100.0), "JPEG quality"),
-}
-
-
 # the sensor's steps, which a render with its own simulated sensor (synth's) leaves out
 SENSOR_STEPS = ("p_exposure", "exposure_ev", "iso")
 
 
-def _check_photo_settings(self):
-    for name, (_, (lo, hi), _) in PHOTO_SPEC.items():
-        v = getattr(self, name)
-        if name.startswith("p_"):
-            if not (isinstance(v, (int, float)) and lo <= v <= hi):
-                raise LashgenError(f"photo.{name}: {v!r} is outside the allowed range [{lo:g}, {hi:g}]")
-        elif not (len(v) == 2 and all(isinstance(x, (int, float)) for x in v) and lo <= v[0] <= v[1] <= hi):
-            raise LashgenError(f"photo.{name}: {list(v)!r} must be [low, high] inside [{lo:g}, {hi:g}]")
+@dataclass(frozen=True)
+class PhotoSettings:
+    """Probabilities (p_*: that a photo gets the step) and [low, high] ranges (drawn uniform;
+    iso and resample log-uniform) of ``degrade``'s steps. ``PhotoSettings.off()`` applies none,
+    ``PhotoSettings.from_dict(d)`` reads a partial dict. Synth's ``photo`` config section is
+    these fields less SENSOR_STEPS."""
 
+    p_defocus: float = setting(0.25, 0, 1, help="probability of lens defocus (else of motion blur, p_motion)")
+    defocus_radius: tuple[float, float] = range_setting((0.6, 2.5), 0.3, 50, unit="px", help="disk radius")
+    p_motion: float = setting(0.15, 0, 1, help="probability of camera shake")
+    motion_length: tuple[float, float] = range_setting((2.0, 7.0), 1, 100, unit="px", help="blur length")
+    p_aberration: float = setting(0.4, 0, 1, help="probability of lateral chromatic aberration")
+    aberration: tuple[float, float] = range_setting((0.3, 2.0), 0, 20, unit="px", help="red-blue offset at the corners")
+    p_vignette: float = setting(0.4, 0, 1, help="probability of vignetting")
+    vignette: tuple[float, float] = range_setting((0.1, 0.5), 0, 0.95, help="linear light lost at the farthest corner")
+    p_exposure: float = setting(0.6, 0, 1, help="probability of an exposure error (training only: synth has its own)")
+    exposure_ev: tuple[float, float] = range_setting((-1.3, 1.0), -5, 5, unit="stops",
+                                                     help="under- and over-exposure (highlights clip)")
+    iso: tuple[float, float] = range_setting((100.0, 6400.0), 25, 102400,
+                                             help="sensor noise at this ISO, log-uniform (training only)")
+    p_demosaic: float = setting(0.5, 0, 1, help="probability of an RGGB Bayer mosaic, demosaiced bilinearly")
+    p_white_balance: float = setting(0.6, 0, 1, help="probability of a white balance set for another light")
+    white_balance: tuple[float, float] = range_setting((0.75, 1.3), 0.2, 5, help="per-channel linear gain")
+    p_tone: float = setting(0.6, 0, 1, help="probability of a tone curve")
+    tone: tuple[float, float] = range_setting((-0.3, 0.8), -1, 1, help="S-curve strength (< 0 flattens)")
+    p_sharpen: float = setting(0.5, 0, 1, help="probability of unsharp masking (light and dark halos)")
+    sharpen_amount: tuple[float, float] = range_setting((0.3, 1.5), 0, 5, help="unsharp masking's gain")
+    sharpen_radius: tuple[float, float] = range_setting((0.6, 2.0), 0.3, 10, unit="px",
+                                                        help="the blur's Gaussian sigma")
+    p_resample: float = setting(0.25, 0, 1, help="probability of a photo app's shrink and enlargement")
+    resample: tuple[float, float] = range_setting((0.2, 0.8), 0.02, 1,
+                                                  help="size kept before enlarging back, log-uniform")
+    p_jpeg: float = setting(0.6, 0, 1, help="probability of JPEG compression")
+    jpeg_quality: tuple[float, float] = range_setting((50.0, 95.0), 10, 100, help="JPEG quality")
 
-def _photo_from_dict(cls, d):
-    """Settings from a partial dict (missing steps keep their defaults; ranges as lists or tuples)."""
-    unknown = sorted(set(d) - set(PHOTO_SPEC))
-    if unknown:
-        raise LashgenError(f"photo.{unknown[0]}: unknown setting (allowed: {', '.join(PHOTO_SPEC)})")
-    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+    def __post_init__(self):
+        check(self)
 
+    @classmethod
+    def off(cls):
+        """Settings that apply no step."""
+        return cls(**{f.name: 0.0 for f in fields(cls) if f.name.startswith("p_")})
 
-# PhotoSettings: one typed, frozen field per PHOTO_SPEC entry (ranges as tuples), validated when built
-PhotoSettings = make_dataclass(
-    "PhotoSettings",
-    [(k, float if k.startswith("p_") else tuple, field(default=tuple(v[0]) if isinstance(v[0], list) else v[0]))
-     for k, v in PHOTO_SPEC.items()],
-    frozen=True,
-    namespace={"__post_init__": _check_photo_settings, "from_dict": classmethod(_photo_from_dict),
-               "off": classmethod(lambda cls: cls(**{k: 0.0 for k in PHOTO_SPEC if k.startswith("p_")})),
-               "__doc__": "Probabilities (p_*) and (low, high) ranges of ``degrade``'s steps, as PHOTO_SPEC "
-                          "lists them; ``PhotoSettings.off()`` applies none, ``PhotoSettings.from_dict(d)`` "
-                          "validates a partial dict.", "__module__": __name__})
+    @classmethod
+    def from_dict(cls, d, *, source=None):
+        """Settings from a partial dict (missing steps keep their defaults; ranges as lists or
+        tuples); an error names ``source`` and the step as ``photo.<step>``."""
+        return from_dict(cls, d, source=source, what="photo settings", label=lambda name: f"photo.{name}",
+                         versioned=False)
 
 
 def _uniform(rng, bounds):

@@ -1,11 +1,15 @@
 """The camera and photo pipeline: each step does what its name says, and degrade is reproducible."""
 
+from dataclasses import fields
+
 import numpy as np
 import pytest
 
 from lashgen.errors import LashgenError
 from lashgen import photo
-from lashgen.photo import PHOTO_SPEC, PhotoSettings, degrade
+from lashgen.photo import PhotoSettings, degrade
+
+STEPS = [f.name for f in fields(PhotoSettings) if f.name.startswith("p_")]  # each step's probability
 
 
 def scene(h=96, w=128):
@@ -71,7 +75,7 @@ def test_degrade_is_reproducible_and_off_leaves_a_render_alone():
     assert not np.array_equal(a, degrade(img, np.random.default_rng([3, 8])))
     np.testing.assert_array_equal(degrade(img, np.random.default_rng(0), PhotoSettings.off(), sensor=False), img)
     # every step on: the photo still shows the lash darker than the skin
-    every = PhotoSettings.from_dict({k: 1.0 for k in PHOTO_SPEC if k.startswith("p_")} | {"p_motion": 0.0})
+    every = PhotoSettings.from_dict({k: 1.0 for k in STEPS} | {"p_motion": 0.0})
     out = degrade(img, np.random.default_rng(4), every)
     assert out[:, 60:62].mean() < out[:, 20:40].mean() - 0.1
 
@@ -79,8 +83,17 @@ def test_degrade_is_reproducible_and_off_leaves_a_render_alone():
 def test_settings_are_checked_by_name_and_range():
     with pytest.raises(LashgenError, match=r"photo.p_jpeg: 1.5 is outside the allowed range \[0, 1\]"):
         PhotoSettings.from_dict({"p_jpeg": 1.5})
-    with pytest.raises(LashgenError, match=r"photo.jpeg_quality: \[95, 50\] must be \[low, high\] inside \[10, 100\]"):
+    with pytest.raises(LashgenError, match=r"^photo.jpeg_quality: low 95 is above high 50; must be a range \[low, high\] "
+                                           r"in \[10, 100\]$"):
         PhotoSettings.from_dict({"jpeg_quality": [95, 50]})
+    with pytest.raises(LashgenError, match=r"^p.json: photo.iso: \[10, 400\] is outside the allowed range \[25, 102400\]$"):
+        PhotoSettings.from_dict({"iso": [10, 400]}, source="p.json")
     with pytest.raises(LashgenError, match="photo.blur: unknown setting"):
         PhotoSettings.from_dict({"blur": 1})
-    assert PhotoSettings.from_dict({"iso": [200, 400]}).iso == (200, 400)
+    with pytest.raises(LashgenError, match=r"vignette: \[0.1\] must be a range \[low, high\] in \[0, 0.95\]"):
+        PhotoSettings(vignette=(0.1,))
+    s = PhotoSettings.from_dict({"iso": [200, 400], "p_jpeg": 1})
+    assert s.iso == (200.0, 400.0) and all(type(x) is float for x in s.iso) and type(s.p_jpeg) is float
+    assert s.defocus_radius == PhotoSettings().defocus_radius  # a partial dict keeps the other defaults
+    off = PhotoSettings.off()
+    assert all(getattr(off, k) == 0.0 for k in STEPS) and off.iso == PhotoSettings().iso

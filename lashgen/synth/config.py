@@ -1,8 +1,10 @@
 """Settings of ``lashgen synth``: every randomisation range, with defaults, validated once.
 
-A config file (JSON) holds any subset of these sections and keys; ranges are
-``[low, high]``. Unknown keys, wrong types and values outside the allowed bounds are
-errors naming the file, the key and the allowed range.
+Each section is a settings dataclass (``SECTIONS``, fields from ``lashgen.settings``: the
+default, bounds, unit and help of each key written once). A config file (JSON) holds any
+subset of these sections and keys; ranges are ``[low, high]``. Unknown keys, wrong types
+and values outside the allowed bounds are errors naming the file, the key and the allowed
+range. ``validate`` and ``load_config`` return the config as a plain dict of sections.
 
 Where the eye-aperture defaults come from (aperture: 1 open in straight gaze, 0.5 half
 closed, 0 closed, as ``lashgen.eye.morphology.APERTURES``; the fissure height itself varies
@@ -39,6 +41,7 @@ too): brow densities 1.2-2.0 hairs per mm^2, brow melanin 0.6-1.0 of the lashes'
 """
 
 import copy
+from dataclasses import dataclass, fields
 import json
 import math
 
@@ -46,12 +49,8 @@ from lashgen.errors import LashgenError
 from lashgen.eye.brow import HAIR_RANGES
 from lashgen.fileio import read_json
 from lashgen.model.params import LASH_MODELS
-from lashgen.photo import PHOTO_SPEC, SENSOR_STEPS
-
-
-def _hair(key):
-    return list(HAIR_RANGES[key])
-
+from lashgen.photo import SENSOR_STEPS, PhotoSettings
+from lashgen.settings import SETTINGS_VERSION, check, from_dict, range_setting, setting
 
 SAMPLERS = ("independent", "stratified", "multijitter", "orthogonal", "ldsampler")
 LIGHT_KINDS = ("rig", "environment", "window", "ring")
@@ -75,178 +74,250 @@ SPP_DEFAULT = 16
 LASH_SPP_DEFAULT = 25
 EYE_SPP_DEFAULT = 25
 MAX_DEPTH_DEFAULT = 6
-# key -> (default, (min allowed, max allowed), unit / meaning). A list default is a range.
-SPEC = {
-    "image": {
-        "width": (640, (16, 8192), "pixels"),
-        "height": (480, (16, 8192), "pixels"),
-        "spp": (SPP_DEFAULT, (1, 65536), "samples per pixel of the RGB render"),
-        "label_samples": (16, (1, 1024), "rays per pixel of the label pass (matte resolution)"),
-        "lash_spp": (LASH_SPP_DEFAULT, (0, 4096), "more RGB samples in each lash pixel (a square number; 0: none)"),
-        "lash_threshold": (0.05, (0.0, 1.0), "matte above which a pixel is a lash pixel (for lash_spp)"),
-        "eye_spp": (EYE_SPP_DEFAULT, (0, 4096), "more RGB samples in each pixel seen through the cornea or the tear "
-                    "film (a square number; 0: none)"),
-        "max_depth": (MAX_DEPTH_DEFAULT, (2, 64), "path length"),
-        "rr_depth": (MAX_DEPTH_DEFAULT, (1, 64), "path depth at which Russian roulette starts (>= max_depth: none)"),
-        "sampler": ("multijitter", None, "RGB sampler: " + ", ".join(SAMPLERS)),
-        "light_sampling": ("power", None, "how emitter samples pick a light: " + ", ".join(LIGHT_SAMPLING)),
-        "denoise": ("off", None, "Open Image Denoise of the linear render (the [denoise] extra): "
-                    + ", ".join(DENOISE_MODES)),
-        "exr": (False, None, "also write the linear RGB as EXR"),
-    },
-    "camera": {
-        "distance": ([150.0, 210.0], (30.0, 2000.0), "mm from the lid margin"),
-        "yaw": ([-25.0, 25.0], (-80.0, 80.0), "deg, around the eye"),
-        "pitch": ([-12.0, 20.0], (-60.0, 60.0), "deg, > 0 from above"),
-        "roll": ([-6.0, 6.0], (-45.0, 45.0), "deg"),
-        "fov": ([11.0, 15.5], (2.0, 60.0), "deg, horizontal"),
-        "aperture_radius": ([0.3, 2.0], (0.0, 20.0), "mm (thin lens; 0 = pinhole)"),
-        "focus_offset": ([-1.5, 1.5], (-20.0, 20.0), "mm, focus beyond (+) or before the lid margin"),
-        "target_jitter": ([0.0, 1.5], (0.0, 10.0), "mm, random shift of the aim point"),
-    },
-    "lighting": {
-        "rig": ("studio", None, "built-in rig name or path to a rig JSON"),
-        "yaw": ([-40.0, 40.0], (-180.0, 180.0), "deg, rotation of the whole rig"),
-        "pitch": ([-10.0, 20.0], (-80.0, 80.0), "deg"),
-        "intensity": ([0.7, 1.4], (0.01, 100.0), "scale on every light"),
-        "colour_temperature": ([3800.0, 6800.0], (1500.0, 20000.0), "K"),
-        "kinds": ({"rig": 0.4, "environment": 0.25, "window": 0.2, "ring": 0.15}, None,
-                  "weights of the lighting kinds: the rig, a procedural interior, a window, a ring light"),
-        "window_distance": ([800.0, 2500.0], (100.0, 20000.0), "mm from the eye to the window's middle"),
-        "window_size": ([600.0, 1500.0], (50.0, 10000.0), "mm, width (height 1.0-1.6x)"),
-        "window_azimuth": ([35.0, 90.0], (0.0, 180.0), "deg off the camera axis, either side"),
-        "window_elevation": ([-5.0, 30.0], (-60.0, 80.0), "deg above the eye"),
-        "window_temperature": ([6500.0, 9500.0], (1500.0, 20000.0), "K (cool: daylight from the sky)"),
-        "room_level": ([0.02, 0.08], (0.0, 1.0), "window kind: the dim room's radiance / the window's"),
-        "ring_diameter": ([250.0, 460.0], (20.0, 2000.0), "mm, the ring's centre line"),
-        "ring_width": ([25.0, 45.0], (1.0, 500.0), "mm"),
-        "ring_temperature": ([5000.0, 6500.0], (1500.0, 20000.0), "K"),
-        "environment_windows": ([1.0, 3.0], (0.0, 8.0), "windows in a procedural interior (rounded)"),
-        "environment_lamps": ([0.0, 4.0], (0.0, 12.0), "lamps in a procedural interior (rounded)"),
-    },
-    "exposure": {
-        "ev": ([-0.6, 0.4], (-5.0, 5.0), "stops around auto exposure"),
-        "full_well": ([600.0, 6000.0], (10.0, 1e6), "electrons at white (lower = noisier)"),
-        "read_noise": ([0.5, 3.0], (0.0, 100.0), "electrons"),
-    },
-    "eye": {
-        "fissure_width": ([24.1, 30.1], (22.0, 33.0), "mm"),
-        "fissure_height": (None, (6.0, 14.0), "mm range, or null: it follows from the lid covers and the iris"),
-        "upper_lid_cover": ([1.0, 2.0], (-1.0, 4.0), "mm of the cornea's top under the open upper lid"),
-        "lower_lid_cover": ([0.0, 1.0], (-2.0, 3.0), "mm the open lower lid sits above the cornea's bottom"),
-        "iris_radius": ([5.2, 6.0], (5.0, 6.6), "mm (limbus radius - 0.25)"),
-        "canthal_tilt": ([0.0, 8.0], (-4.0, 14.0), "deg"),
-        "open": (0.82, (0.0, 1.0), "probability of an open eye"),
-        "half_closed": (0.14, (0.0, 1.0), "probability of a half-closed eye (the rest: closed, aperture 0)"),
-        "open_aperture": ([1.0, 1.0], (0.0, 1.0), "aperture of an open eye, uniform (1 = straight gaze)"),
-        "half_closed_aperture": (0.5, (0.0, 1.0), "mean aperture of a half-closed eye (normal, clipped to [0, 1])"),
-        "half_closed_aperture_sd": (0.1, (0.0, 0.5), "sd of a half-closed eye's aperture"),
-        "pupil_radius": ([1.2, 3.2], (0.8, 4.0), "mm"),
-        "left": (0.5, (0.0, 1.0), "probability of a left eye"),
-    },
-    "look": {
-        "skin_tone": ([0.0, 1.0], (0.0, 1.0), "0 lightest .. 1 darkest"),
-        "sclera_redness": ([0.1, 0.6], (0.0, 1.0), ""),
-        "iris": ({"brown": 0.35, "dark-brown": 0.2, "hazel": 0.12, "green": 0.08, "blue": 0.17, "grey": 0.08},
-                 None, "iris colour weights"),
-        "lash_model": ("hair", None, "hair (melanin, Mitsuba hair BSDF) or diffuse (albedo)"),
-        "lash_roughness": ([0.2, 0.35], (0.01, 1.0), "hair longitudinal roughness"),
-    },
-    "skin": {
-        "specular": ([0.3, 0.5], (0.0, 1.0), "principled specular (0.35: F0 of skin's refractive index ~1.4; "
-                                             "an oily film raises it)"),
-        "roughness": ([0.85, 1.2], (0.1, 3.0), "scale on the roughness map"),
-        "detail": ([0.5, 1.2], (0.0, 4.0), "scale on the fine relief (microrelief furrows ~12 um, pores ~20 um deep)"),
-        "wrinkles": ([0.0, 0.8], (0.0, 1.0), "crow's feet and lid lines, 0 none .. 1 deep (40 um)"),
-        "margin_redness": ([0.6, 1.4], (0.0, 3.0), "scale on the lid margins' redness"),
-        "darkening": ([0.3, 1.5], (0.0, 3.0), "scale on the upper-lid fold's and under-eye darkening"),
-        "translucency": ([0.3, 0.7], (0.0, 1.0), "flatness of the skin's principledthin BSDF (subsurface look)"),
-    },
-    "hair": {
-        "brow_density": (_hair("brow_density"), (0.0, 20.0), "brow hairs per mm^2 of the brow band (230-430 a brow)"),
-        "brow_length": (_hair("brow_length"), (0.5, 30.0), "mm, per hair"),
-        "brow_thickness": (_hair("brow_thickness"), (0.1, 3.0), "scale on the brow band's height (8 mm at its head)"),
-        "brow_arch": (_hair("brow_arch"), (0.0, 10.0), "mm the brow's lower edge rises at its peak"),
-        "brow_melanin": (_hair("brow_melanin"), (0.0, 3.0), "brow melanin / the lashes' mean melanin"),
-        "vellus_density": (_hair("vellus_density"), (0.0, 20.0), "vellus hairs per mm^2 of lid and cheek skin"),
-        "vellus_length": (_hair("vellus_length"), (0.05, 5.0), "mm, per hair"),
-        "vellus_eumelanin": (_hair("vellus_eumelanin"), (0.0, 10.0), "per hair (lashes: 1-8)"),
-        "stray": (0.3, (0.0, 1.0), "share of samples with scalp hair across the eye (hair that is not lash: "
-                  "never in the matte)"),
-        "stray_locks": ([1.0, 3.0], (1.0, 10.0), "locks of stray hair (rounded)"),
-        "stray_hairs": ([1.0, 12.0], (1.0, 100.0), "hairs per lock (rounded)"),
-        "stray_length": ([30.0, 90.0], (5.0, 300.0), "mm, per lock"),
-        "stray_eumelanin": ([0.2, 8.0], (0.0, 10.0), "scalp hair, blonde 0.2 .. black 8"),
-        "fringe": (0.15, (0.0, 1.0), "share of samples with a fringe (bangs) over the brow (never in the matte)"),
-        "fringe_hairs": ([150.0, 600.0], (1.0, 3000.0), "hairs of a fringe (rounded)"),
-        "fringe_hem": ([2.0, 18.0], (-6.0, 40.0), "mm above the canthi where the fringe ends (low: over the lashes)"),
-        "fringe_slant": ([-30.0, 30.0], (-80.0, 80.0), "deg from vertical the fringe is combed"),
-        "fringe_eumelanin": ([0.2, 8.0], (0.0, 10.0), "fringe hair, blonde 0.2 .. black 8"),
-        "glasses": (0.1, (0.0, 1.0), "share of samples with a glasses frame in front of the eye (never in the matte)"),
-    },
-    "person": {
-        "prior": (None, None, "prior file (lashgen calibrate) or null for the built-in prior"),
-    },
-    # cosmetics and lash types on top of the person's sampled lashes (drawn on synth.cosmetics)
-    "lashes": {
-        "clumping": ([0.0, 0.25], (0.0, 1.0), "natural clumping of both lids (model.clumps), per person"),
-        "clump_size": ([3.0, 6.0], (2.0, 20.0), "mean lashes per clump"),
-        "mascara": (0.3, (0.0, 1.0), "share of people with mascara: thicker, black, clumped lashes"),
-        "mascara_thickness": ([1.4, 2.2], (1.0, 5.0), "mascara: scale on the lashes' radius"),
-        "mascara_clumping": ([0.3, 0.9], (0.0, 1.0), "mascara: clumping of both lids"),
-        "extensions": (0.08, (0.0, 1.0), "share with lash extensions: upper lashes longer, thicker, more curled"),
-        "extension_length": ([1.25, 1.6], (1.0, 3.0), "extensions: scale on the upper lashes' length"),
-        "light": (0.1, (0.0, 1.0), "share with light (blonde or grey) lashes"),
-        "light_melanin": ([0.05, 0.35], (0.0, 1.0), "light lashes: scale on their eumelanin"),
-    },
-    # make-up on the skin (render.textures.makeup_tints): liner and shadow are skin, never lash
-    "makeup": {
-        "eyeliner": (0.2, (0.0, 1.0), "share of people with eyeliner along the upper lid margin"),
-        "eyeliner_width": ([0.6, 2.5], (0.1, 6.0), "eyeliner: mm wide at the outer corner"),
-        "eyeliner_strength": ([0.6, 1.0], (0.0, 1.0), "eyeliner: 1 opaque"),
-        "eyeliner_wing": (0.4, (0.0, 1.0), "share of eyeliners with a wing past the outer corner"),
-        "eyeliner_wing_length": ([3.0, 9.0], (0.5, 20.0), "mm"),
-        "eyeliner_lower": (0.3, (0.0, 1.0), "share of eyeliners also on the lower lid"),
-        "eyeshadow": (0.2, (0.0, 1.0), "share of people with eye shadow on the upper lid"),
-        "eyeshadow_strength": ([0.25, 0.8], (0.0, 1.0), "eye shadow: 1 the colour at full strength"),
-        "freckles": (0.1, (0.0, 1.0), "share of people with freckles"),
-        "freckle_density": ([3.0, 25.0], (0.0, 100.0), "freckles: spots per cm^2"),
-    },
-    # the camera's lens and a photo's processing after the sensor (lashgen.photo.degrade; the
-    # sensor itself is the exposure section): p_* the share of samples that get a step
-    "photo": {k: v for k, v in PHOTO_SPEC.items() if k not in SENSOR_STEPS},
-}
+
+
+def _square(n):
+    return round(n ** 0.5) ** 2 == n
+
+
+_SQUARE = (_square, "a square number (0, 1, 4, 9, 16, 25, ...)")
+
+
+class _Checked:
+    """A config section: its fields checked when it is built."""
+
+    def __post_init__(self):
+        check(self)
+
+
+@dataclass(frozen=True)
+class ImageConfig(_Checked):
+    width: int = setting(640, 16, 8192, unit="pixels")
+    height: int = setting(480, 16, 8192, unit="pixels")
+    spp: int = setting(SPP_DEFAULT, 1, 65536, help="samples per pixel of the RGB render")
+    label_samples: int = setting(16, 1, 1024, help="rays per pixel of the label pass (matte resolution)")
+    lash_spp: int = setting(LASH_SPP_DEFAULT, 0, 4096, allowed=_SQUARE,
+                            help="more RGB samples in each lash pixel (0: none)")
+    lash_threshold: float = setting(0.05, 0, 1, help="matte above which a pixel is a lash pixel (for lash_spp)")
+    eye_spp: int = setting(EYE_SPP_DEFAULT, 0, 4096, allowed=_SQUARE,
+                           help="more RGB samples in each pixel seen through the cornea or the tear film (0: none)")
+    max_depth: int = setting(MAX_DEPTH_DEFAULT, 2, 64, help="path length")
+    rr_depth: int = setting(MAX_DEPTH_DEFAULT, 1, 64,
+                            help="path depth at which Russian roulette starts (>= max_depth: none)")
+    sampler: str = setting("multijitter", choices=SAMPLERS, help="RGB sampler")
+    light_sampling: str = setting("power", choices=LIGHT_SAMPLING, help="how emitter samples pick a light")
+    denoise: str = setting("off", choices=DENOISE_MODES,
+                           help="Open Image Denoise of the linear render (the [denoise] extra)")
+    exr: bool = setting(False, help="also write the linear RGB as EXR")
+
+
+@dataclass(frozen=True)
+class CameraConfig(_Checked):
+    distance: tuple[float, float] = range_setting((150.0, 210.0), 30, 2000, unit="mm", help="from the lid margin")
+    yaw: tuple[float, float] = range_setting((-25.0, 25.0), -80, 80, unit="deg", help="around the eye")
+    pitch: tuple[float, float] = range_setting((-12.0, 20.0), -60, 60, unit="deg", help="> 0 from above")
+    roll: tuple[float, float] = range_setting((-6.0, 6.0), -45, 45, unit="deg")
+    fov: tuple[float, float] = range_setting((11.0, 15.5), 2, 60, unit="deg", help="horizontal")
+    aperture_radius: tuple[float, float] = range_setting((0.3, 2.0), 0, 20, unit="mm", help="thin lens; 0 = pinhole")
+    focus_offset: tuple[float, float] = range_setting((-1.5, 1.5), -20, 20, unit="mm",
+                                                      help="focus beyond (+) or before the lid margin")
+    target_jitter: tuple[float, float] = range_setting((0.0, 1.5), 0, 10, unit="mm",
+                                                       help="random shift of the aim point")
+
+
+@dataclass(frozen=True)
+class LightingConfig(_Checked):
+    rig: str = setting("studio", help="built-in rig name or path to a rig JSON")
+    yaw: tuple[float, float] = range_setting((-40.0, 40.0), -180, 180, unit="deg", help="rotation of the whole rig")
+    pitch: tuple[float, float] = range_setting((-10.0, 20.0), -80, 80, unit="deg")
+    intensity: tuple[float, float] = range_setting((0.7, 1.4), 0.01, 100, help="scale on every light")
+    colour_temperature: tuple[float, float] = range_setting((3800.0, 6800.0), 1500, 20000, unit="K")
+    kinds: dict = setting({"rig": 0.4, "environment": 0.25, "window": 0.2, "ring": 0.15},
+                          help="weights of the lighting kinds: the rig, a procedural interior, a window, a ring light")
+    window_distance: tuple[float, float] = range_setting((800.0, 2500.0), 100, 20000, unit="mm",
+                                                         help="from the eye to the window's middle")
+    window_size: tuple[float, float] = range_setting((600.0, 1500.0), 50, 10000, unit="mm",
+                                                     help="width (height 1.0-1.6x)")
+    window_azimuth: tuple[float, float] = range_setting((35.0, 90.0), 0, 180, unit="deg",
+                                                        help="off the camera axis, either side")
+    window_elevation: tuple[float, float] = range_setting((-5.0, 30.0), -60, 80, unit="deg", help="above the eye")
+    window_temperature: tuple[float, float] = range_setting((6500.0, 9500.0), 1500, 20000, unit="K",
+                                                            help="cool: daylight from the sky")
+    room_level: tuple[float, float] = range_setting((0.02, 0.08), 0, 1,
+                                                    help="window kind: the dim room's radiance / the window's")
+    ring_diameter: tuple[float, float] = range_setting((250.0, 460.0), 20, 2000, unit="mm",
+                                                       help="the ring's centre line")
+    ring_width: tuple[float, float] = range_setting((25.0, 45.0), 1, 500, unit="mm")
+    ring_temperature: tuple[float, float] = range_setting((5000.0, 6500.0), 1500, 20000, unit="K")
+    environment_windows: tuple[float, float] = range_setting((1.0, 3.0), 0, 8,
+                                                             help="windows in a procedural interior (rounded)")
+    environment_lamps: tuple[float, float] = range_setting((0.0, 4.0), 0, 12,
+                                                           help="lamps in a procedural interior (rounded)")
+
+
+@dataclass(frozen=True)
+class ExposureConfig(_Checked):
+    ev: tuple[float, float] = range_setting((-0.6, 0.4), -5, 5, unit="stops", help="around auto exposure")
+    full_well: tuple[float, float] = range_setting((600.0, 6000.0), 10, 1000000, unit="electrons",
+                                                   help="at white (lower = noisier)")
+    read_noise: tuple[float, float] = range_setting((0.5, 3.0), 0, 100, unit="electrons")
+
+
+@dataclass(frozen=True)
+class EyeConfig(_Checked):
+    fissure_width: tuple[float, float] = range_setting((24.1, 30.1), 22, 33, unit="mm")
+    fissure_height: tuple[float, float] | None = range_setting(
+        None, 6, 14, unit="mm", help="or null: it follows from the lid covers and the iris")
+    upper_lid_cover: tuple[float, float] = range_setting((1.0, 2.0), -1, 4, unit="mm",
+                                                         help="of the cornea's top under the open upper lid")
+    lower_lid_cover: tuple[float, float] = range_setting((0.0, 1.0), -2, 3, unit="mm",
+                                                         help="the open lower lid sits above the cornea's bottom")
+    iris_radius: tuple[float, float] = range_setting((5.2, 6.0), 5, 6.6, unit="mm", help="limbus radius - 0.25")
+    canthal_tilt: tuple[float, float] = range_setting((0.0, 8.0), -4, 14, unit="deg")
+    open: float = setting(0.82, 0, 1, help="probability of an open eye")
+    half_closed: float = setting(0.14, 0, 1, help="probability of a half-closed eye (the rest: closed, aperture 0)")
+    open_aperture: tuple[float, float] = range_setting((1.0, 1.0), 0, 1,
+                                                       help="aperture of an open eye, uniform (1 = straight gaze)")
+    half_closed_aperture: float = setting(0.5, 0, 1,
+                                          help="mean aperture of a half-closed eye (normal, clipped to [0, 1])")
+    half_closed_aperture_sd: float = setting(0.1, 0, 0.5, help="sd of a half-closed eye's aperture")
+    pupil_radius: tuple[float, float] = range_setting((1.2, 3.2), 0.8, 4, unit="mm")
+    left: float = setting(0.5, 0, 1, help="probability of a left eye")
+
+
+@dataclass(frozen=True)
+class LookConfig(_Checked):
+    skin_tone: tuple[float, float] = range_setting((0.0, 1.0), 0, 1, help="0 lightest .. 1 darkest")
+    sclera_redness: tuple[float, float] = range_setting((0.1, 0.6), 0, 1)
+    iris: dict = setting({"brown": 0.35, "dark-brown": 0.2, "hazel": 0.12, "green": 0.08, "blue": 0.17, "grey": 0.08},
+                         help="iris colour weights")
+    lash_model: str = setting("hair", choices=LASH_MODELS,
+                              help="hair (melanin, Mitsuba hair BSDF) or diffuse (albedo)")
+    lash_roughness: tuple[float, float] = range_setting((0.2, 0.35), 0.01, 1, help="hair longitudinal roughness")
+
+
+@dataclass(frozen=True)
+class SkinConfig(_Checked):
+    specular: tuple[float, float] = range_setting(
+        (0.3, 0.5), 0, 1, help="principled specular (0.35: F0 of skin's refractive index ~1.4; an oily film raises it)")
+    roughness: tuple[float, float] = range_setting((0.85, 1.2), 0.1, 3, help="scale on the roughness map")
+    detail: tuple[float, float] = range_setting(
+        (0.5, 1.2), 0, 4, help="scale on the fine relief (microrelief furrows ~12 um, pores ~20 um deep)")
+    wrinkles: tuple[float, float] = range_setting((0.0, 0.8), 0, 1,
+                                                  help="crow's feet and lid lines, 0 none .. 1 deep (40 um)")
+    margin_redness: tuple[float, float] = range_setting((0.6, 1.4), 0, 3, help="scale on the lid margins' redness")
+    darkening: tuple[float, float] = range_setting((0.3, 1.5), 0, 3,
+                                                   help="scale on the upper-lid fold's and under-eye darkening")
+    translucency: tuple[float, float] = range_setting(
+        (0.3, 0.7), 0, 1, help="flatness of the skin's principledthin BSDF (subsurface look)")
+
+
+@dataclass(frozen=True)
+class HairConfig(_Checked):
+    brow_density: tuple[float, float] = range_setting(HAIR_RANGES["brow_density"], 0, 20,
+                                                      help="brow hairs per mm^2 of the brow band (230-430 a brow)")
+    brow_length: tuple[float, float] = range_setting(HAIR_RANGES["brow_length"], 0.5, 30, unit="mm", help="per hair")
+    brow_thickness: tuple[float, float] = range_setting(HAIR_RANGES["brow_thickness"], 0.1, 3,
+                                                        help="scale on the brow band's height (8 mm at its head)")
+    brow_arch: tuple[float, float] = range_setting(HAIR_RANGES["brow_arch"], 0, 10, unit="mm",
+                                                   help="the brow's lower edge rises at its peak")
+    brow_melanin: tuple[float, float] = range_setting(HAIR_RANGES["brow_melanin"], 0, 3,
+                                                      help="brow melanin / the lashes' mean melanin")
+    vellus_density: tuple[float, float] = range_setting(HAIR_RANGES["vellus_density"], 0, 20,
+                                                        help="vellus hairs per mm^2 of lid and cheek skin")
+    vellus_length: tuple[float, float] = range_setting(HAIR_RANGES["vellus_length"], 0.05, 5, unit="mm",
+                                                       help="per hair")
+    vellus_eumelanin: tuple[float, float] = range_setting(HAIR_RANGES["vellus_eumelanin"], 0, 10,
+                                                          help="per hair (lashes: 1-8)")
+    stray: float = setting(0.3, 0, 1, help="share of samples with scalp hair across the eye (hair that is not lash: "
+                           "never in the matte)")
+    stray_locks: tuple[float, float] = range_setting((1.0, 3.0), 1, 10, help="locks of stray hair (rounded)")
+    stray_hairs: tuple[float, float] = range_setting((1.0, 12.0), 1, 100, help="hairs per lock (rounded)")
+    stray_length: tuple[float, float] = range_setting((30.0, 90.0), 5, 300, unit="mm", help="per lock")
+    stray_eumelanin: tuple[float, float] = range_setting((0.2, 8.0), 0, 10, help="scalp hair, blonde 0.2 .. black 8")
+    fringe: float = setting(0.15, 0, 1,
+                            help="share of samples with a fringe (bangs) over the brow (never in the matte)")
+    fringe_hairs: tuple[float, float] = range_setting((150.0, 600.0), 1, 3000, help="hairs of a fringe (rounded)")
+    fringe_hem: tuple[float, float] = range_setting(
+        (2.0, 18.0), -6, 40, unit="mm", help="above the canthi where the fringe ends (low: over the lashes)")
+    fringe_slant: tuple[float, float] = range_setting((-30.0, 30.0), -80, 80, unit="deg",
+                                                      help="from vertical the fringe is combed")
+    fringe_eumelanin: tuple[float, float] = range_setting((0.2, 8.0), 0, 10, help="fringe hair, blonde 0.2 .. black 8")
+    glasses: float = setting(0.1, 0, 1, help="share of samples with a glasses frame in front of the eye (never in the "
+                             "matte)")
+
+
+@dataclass(frozen=True)
+class PersonConfig(_Checked):
+    prior: str | None = setting(None, help="prior file (lashgen calibrate) or null for the built-in prior")
+
+
+@dataclass(frozen=True)
+class LashesConfig(_Checked):
+    """Cosmetics and lash types on top of the person's sampled lashes (drawn on synth.cosmetics)."""
+
+    clumping: tuple[float, float] = range_setting((0.0, 0.25), 0, 1,
+                                                  help="natural clumping of both lids (model.clumps), per person")
+    clump_size: tuple[float, float] = range_setting((3.0, 6.0), 2, 20, help="mean lashes per clump")
+    mascara: float = setting(0.3, 0, 1, help="share of people with mascara: thicker, black, clumped lashes")
+    mascara_thickness: tuple[float, float] = range_setting((1.4, 2.2), 1, 5,
+                                                           help="mascara: scale on the lashes' radius")
+    mascara_clumping: tuple[float, float] = range_setting((0.3, 0.9), 0, 1, help="mascara: clumping of both lids")
+    extensions: float = setting(0.08, 0, 1,
+                                help="share with lash extensions: upper lashes longer, thicker, more curled")
+    extension_length: tuple[float, float] = range_setting((1.25, 1.6), 1, 3,
+                                                          help="extensions: scale on the upper lashes' length")
+    light: float = setting(0.1, 0, 1, help="share with light (blonde or grey) lashes")
+    light_melanin: tuple[float, float] = range_setting((0.05, 0.35), 0, 1,
+                                                       help="light lashes: scale on their eumelanin")
+
+
+@dataclass(frozen=True)
+class MakeupConfig(_Checked):
+    """Make-up on the skin (render.textures.makeup_tints): liner and shadow are skin, never lash."""
+
+    eyeliner: float = setting(0.2, 0, 1, help="share of people with eyeliner along the upper lid margin")
+    eyeliner_width: tuple[float, float] = range_setting((0.6, 2.5), 0.1, 6, unit="mm",
+                                                        help="eyeliner: wide at the outer corner")
+    eyeliner_strength: tuple[float, float] = range_setting((0.6, 1.0), 0, 1, help="eyeliner: 1 opaque")
+    eyeliner_wing: float = setting(0.4, 0, 1, help="share of eyeliners with a wing past the outer corner")
+    eyeliner_wing_length: tuple[float, float] = range_setting((3.0, 9.0), 0.5, 20, unit="mm")
+    eyeliner_lower: float = setting(0.3, 0, 1, help="share of eyeliners also on the lower lid")
+    eyeshadow: float = setting(0.2, 0, 1, help="share of people with eye shadow on the upper lid")
+    eyeshadow_strength: tuple[float, float] = range_setting((0.25, 0.8), 0, 1,
+                                                            help="eye shadow: 1 the colour at full strength")
+    freckles: float = setting(0.1, 0, 1, help="share of people with freckles")
+    freckle_density: tuple[float, float] = range_setting((3.0, 25.0), 0, 100, unit="spots per cm^2", help="freckles")
+
+
+# section -> its settings class. The photo section is the camera's lens and a photo's
+# processing after the sensor (lashgen.photo.degrade; the sensor itself is the exposure
+# section): PhotoSettings less its sensor steps, p_* the share of samples that get a step.
+SECTIONS = {"image": ImageConfig, "camera": CameraConfig, "lighting": LightingConfig, "exposure": ExposureConfig,
+            "eye": EyeConfig, "look": LookConfig, "skin": SkinConfig, "hair": HairConfig, "person": PersonConfig,
+            "lashes": LashesConfig, "makeup": MakeupConfig, "photo": PhotoSettings}
+_LEFT_OUT = {"photo": SENSOR_STEPS}
+
+
+def section_fields(section):
+    """The dataclass fields a config file's ``section`` holds, in file order."""
+    return [f for f in fields(SECTIONS[section]) if f.name not in _LEFT_OUT.get(section, ())]
+
+
+def _plain(f, value):
+    """A field's value as the config dict holds it: a range as a list of floats, a weight map copied."""
+    if f.metadata.get("pair") and value is not None:
+        return [float(x) for x in value]
+    return copy.deepcopy(value)
+
+
+def _section_dict(section, obj):
+    return {f.name: _plain(f, getattr(obj, f.name)) for f in section_fields(section)}
 
 
 def defaults():
-    return {sec: {k: copy.deepcopy(v[0]) for k, v in keys.items()} for sec, keys in SPEC.items()}
-
-
-def _check(value, default, bounds, where):
-    if default is None and bounds is not None:  # an optional range
-        return None if value is None else _check(value, [0.0, 0.0], bounds, where)
-    if isinstance(default, bool):
-        if not isinstance(value, bool):
-            raise LashgenError(f"{where}: {value!r} must be true or false")
-        return value
-    if isinstance(default, list):
-        if not (isinstance(value, list) and len(value) == 2 and all(_is_num(x) for x in value)):
-            raise LashgenError(f"{where}: {value!r} must be a range [low, high]")
-        lo, hi = float(value[0]), float(value[1])
-        if lo > hi:
-            raise LashgenError(f"{where}: low {lo:g} is above high {hi:g}")
-        if bounds and (lo < bounds[0] or hi > bounds[1]):
-            raise LashgenError(f"{where}: [{lo:g}, {hi:g}] is outside the allowed range [{bounds[0]:g}, {bounds[1]:g}]")
-        return [lo, hi]
-    if isinstance(default, (int, float)) and not isinstance(default, bool):
-        if not _is_num(value):
-            raise LashgenError(f"{where}: {value!r} must be a number")
-        if bounds and not bounds[0] <= value <= bounds[1]:
-            raise LashgenError(f"{where}: {value:g} is outside the allowed range [{bounds[0]:g}, {bounds[1]:g}]")
-        if isinstance(default, int) and float(value) != int(value):
-            raise LashgenError(f"{where}: {value!r} must be a whole number")
-        return type(default)(value)
-    return value
+    """The default config: section -> {key: value}, ranges as [low, high] lists."""
+    return {sec: _section_dict(sec, cls()) for sec, cls in SECTIONS.items()}
 
 
 def _is_num(x):
@@ -257,30 +328,18 @@ def validate(cfg, *, source="config"):
     """A full, validated config from a partial one (missing keys take defaults)."""
     if not isinstance(cfg, dict):
         raise LashgenError(f"{source}: a synth config holds a JSON object")
-    out = defaults()
-    for sec, keys in cfg.items():
-        if sec == "version":
-            if keys != 1:
-                raise LashgenError(f"{source}: version: {keys!r} is not supported (expected 1)")
-            continue
-        if sec not in SPEC:
-            raise LashgenError(f"{source}: {sec}: unknown section (allowed: {', '.join(SPEC)})")
-        if not isinstance(keys, dict):
-            raise LashgenError(f"{source}: {sec}: must be an object")
-        for k, v in keys.items():
-            if k not in SPEC[sec]:
-                raise LashgenError(f"{source}: {sec}.{k}: unknown key (allowed: {', '.join(SPEC[sec])})")
-            default, bounds, _ = SPEC[sec][k]
-            out[sec][k] = _check(v, default, bounds, f"{source}: {sec}.{k}")
-    for key in ("lash_spp", "eye_spp"):
-        n = out["image"][key]
-        if round(n ** 0.5) ** 2 != n:
-            raise LashgenError(f"{source}: image.{key}: {n} must be a square number (0, 1, 4, 9, 16, 25, ...)")
-    if out["image"]["sampler"] not in SAMPLERS:
-        raise LashgenError(f"{source}: image.sampler: {out['image']['sampler']!r} is not one of {', '.join(SAMPLERS)}")
-    for key, allowed in (("light_sampling", LIGHT_SAMPLING), ("denoise", DENOISE_MODES)):
-        if out["image"][key] not in allowed:
-            raise LashgenError(f"{source}: image.{key}: {out['image'][key]!r} is not one of {', '.join(allowed)}")
+    cfg = dict(cfg)
+    version = cfg.pop("version", SETTINGS_VERSION)
+    if version != SETTINGS_VERSION:
+        raise LashgenError(f"{source}: version: {version!r} is not supported (expected {SETTINGS_VERSION})")
+    for sec in cfg:
+        if sec not in SECTIONS:
+            raise LashgenError(f"{source}: {sec}: unknown section (allowed: {', '.join(SECTIONS)})")
+    out = {}
+    for sec, cls in SECTIONS.items():
+        obj = from_dict(cls, cfg.get(sec, {}), source=source, what=f"section {sec}", versioned=False,
+                        label=lambda name, sec=sec: f"{sec}.{name}", names=[f.name for f in section_fields(sec)])
+        out[sec] = _section_dict(sec, obj)
     if out["image"]["denoise"] != "off":
         from lashgen.render.denoise import require_oidn
 
@@ -288,25 +347,18 @@ def validate(cfg, *, source="config"):
             require_oidn()
         except LashgenError as e:
             raise LashgenError(f"{source}: {e}") from None
-    look = out["look"]
-    if look["lash_model"] not in LASH_MODELS:
-        raise LashgenError(f"{source}: look.lash_model: {look['lash_model']!r} is not {' or '.join(LASH_MODELS)}")
     from lashgen.render.textures import IRIS_COLOURS
 
-    iris = look["iris"]
-    if not isinstance(iris, dict) or not iris or any(k not in IRIS_COLOURS or not _is_num(w) or w < 0
-                                                     for k, w in iris.items()) or sum(iris.values()) <= 0:
+    iris = out["look"]["iris"]
+    if not iris or any(k not in IRIS_COLOURS or not _is_num(w) or w < 0 for k, w in iris.items()) \
+            or sum(iris.values()) <= 0:
         raise LashgenError(f"{source}: look.iris: must map colours ({', '.join(IRIS_COLOURS)}) to weights >= 0")
     if out["eye"]["open"] + out["eye"]["half_closed"] > 1.0 + 1e-9:
         raise LashgenError(f"{source}: eye.open + eye.half_closed: must not exceed 1")
     kinds = out["lighting"]["kinds"]
-    if not isinstance(kinds, dict) or not kinds or any(k not in LIGHT_KINDS or not _is_num(w) or w < 0
-                                                       for k, w in kinds.items()) or sum(kinds.values()) <= 0:
+    if not kinds or any(k not in LIGHT_KINDS or not _is_num(w) or w < 0 for k, w in kinds.items()) \
+            or sum(kinds.values()) <= 0:
         raise LashgenError(f"{source}: lighting.kinds: must map kinds ({', '.join(LIGHT_KINDS)}) to weights >= 0")
-    if not isinstance(out["lighting"]["rig"], str):
-        raise LashgenError(f"{source}: lighting.rig: must be a rig name or a path")
-    if out["person"]["prior"] is not None and not isinstance(out["person"]["prior"], str):
-        raise LashgenError(f"{source}: person.prior: must be a path or null")
     _check_loadable(out, source)
     return out
 
@@ -343,8 +395,5 @@ def load_config(paths):
 
 
 def documented_defaults():
-    """The defaults with their bounds and meaning, as JSON text for the README."""
-    lines = {}
-    for sec, keys in SPEC.items():
-        lines[sec] = {k: v[0] for k, v in keys.items()}
-    return json.dumps(lines, indent=2)
+    """The defaults as JSON text for the README (each key's bounds and meaning: its field in SECTIONS)."""
+    return json.dumps(defaults(), indent=2)

@@ -270,14 +270,13 @@ def later_keys():
     no cosmetics or clumps, no make-up, no photo steps; the ranges at their defaults, drawn from only when
     on). Such a dataset resumes with `--spp 30 --lash-spp 0 --eye-spp 0 --no-photo` and a
     config of those values (its spp is in its run file)."""
-    from lashgen.synth.config import SPEC
+    from lashgen.synth.config import defaults
 
-    hair = {k: v[0] for k, v in SPEC["hair"].items() if k.startswith(("stray_", "fringe_"))}
-    photo = {k: (0.0 if k.startswith("p_") else v[0]) for k, v in SPEC["photo"].items()}
-    lashes = {k: v[0] for k, v in SPEC["lashes"].items()}
-    lashes.update(clumping=[0.0, 0.0], mascara=0.0, extensions=0.0, light=0.0)
-    makeup = {k: v[0] for k, v in SPEC["makeup"].items()}
-    makeup.update(eyeliner=0.0, eyeshadow=0.0, freckles=0.0)
+    d = defaults()
+    hair = {k: v for k, v in d["hair"].items() if k.startswith(("stray_", "fringe_"))}
+    photo = {k: (0.0 if k.startswith("p_") else v) for k, v in d["photo"].items()}
+    lashes = {**d["lashes"], "clumping": [0.0, 0.0], "mascara": 0.0, "extensions": 0.0, "light": 0.0}
+    makeup = {**d["makeup"], "eyeliner": 0.0, "eyeshadow": 0.0, "freckles": 0.0}
     return {"image": {"lash_spp": 0, "lash_threshold": 0.05, "eye_spp": 0}, "hair": {**hair, "stray": 0.0, "fringe": 0.0, "glasses": 0.0},
             "photo": photo, "lashes": lashes, "makeup": makeup}
 
