@@ -7,7 +7,7 @@ through the points) and a +- 1 sd band (the square root of the same spline fitte
 squared centred values). Upper lid in blue, lower in red. Also a CSV of the per-lash
 values.
 
-matplotlib is imported only here, with the Agg backend (no display needed).
+matplotlib is imported lazily, with the Agg backend (no display needed).
 """
 
 import csv

@@ -189,27 +189,32 @@ def match_view(ref_index, maps, lashes2d, depth_range, settings, *, dilated=None
     return cloud, {"segments": int(len(centres)), "matched": int(len(pts))}
 
 
-def cross_view_support(cloud, *, radius, offset, max_angle_deg=20.0):
+def cross_view_support(cloud, *, radius, offset, max_angle_deg=20.0, chunk=20000):
     """(n,) number of other reference views whose cloud holds a point of the same lash as
-    each point: within ``radius`` mm, at most ``offset`` mm off its line, directions within
-    ``max_angle_deg``. A true lash point is found again when another view is the
-    reference; a false epipolar match (a ray through one lash meeting another lash in the
-    other view) lands where the other views' own matches do not."""
+    each point: within ``radius`` mm, at most ``offset`` mm off the line of either point,
+    directions within ``max_angle_deg``. A true lash point is found again when another view is
+    the reference; a false epipolar match (a ray through one lash meeting another lash in the
+    other view) lands where the other views' own matches do not. Pairs are gathered
+    ``chunk`` points at a time, so memory stays bounded on dense native-size clouds."""
     n = len(cloud)
+    views = np.zeros((n, int(cloud.view.max()) + 1 if n else 1), bool)
     if n == 0:
         return np.zeros(0, int)
-    pairs = cKDTree(cloud.points).query_pairs(radius, output_type="ndarray")
-    i, j = pairs[:, 0], pairs[:, 1]
-    di = cloud.directions[i]
-    d = cloud.points[j] - cloud.points[i]
-    off = np.linalg.norm(d - np.sum(d * di, axis=1)[:, None] * di, axis=1)
-    ok = (cloud.view[i] != cloud.view[j]) & (off <= offset) \
-        & (np.abs(np.sum(di * cloud.directions[j], axis=1)) >= np.cos(np.radians(max_angle_deg)))
-    i, j = i[ok], j[ok]
-    seen = np.zeros((n, int(cloud.view.max()) + 1), bool)
-    seen[i, cloud.view[j]] = True
-    seen[j, cloud.view[i]] = True
-    return seen.sum(axis=1)
+    tree = cKDTree(cloud.points)
+    min_cos = np.cos(np.radians(max_angle_deg))
+    for c0 in range(0, n, chunk):
+        near = tree.query_ball_point(cloud.points[c0:c0 + chunk], radius)
+        i = np.repeat(np.arange(c0, min(c0 + chunk, n)), [len(x) for x in near])
+        j = np.concatenate([np.asarray(x, int) for x in near]) if len(i) else np.zeros(0, int)
+        keep = cloud.view[i] != cloud.view[j]
+        i, j = i[keep], j[keep]
+        di, dj = cloud.directions[i], cloud.directions[j]
+        d = cloud.points[j] - cloud.points[i]
+        off_i = np.linalg.norm(d - np.sum(d * di, axis=1)[:, None] * di, axis=1)
+        off_j = np.linalg.norm(d - np.sum(d * dj, axis=1)[:, None] * dj, axis=1)
+        ok = (np.maximum(off_i, off_j) <= offset) & (np.abs(np.sum(di * dj, axis=1)) >= min_cos)
+        views[i[ok], cloud.view[j[ok]]] = True
+    return views.sum(axis=1)
 
 
 def affinity(pi, di, pj, dj):

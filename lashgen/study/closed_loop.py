@@ -22,7 +22,6 @@ anywhere and run again continues where it stopped and gives the same files.
 """
 
 from dataclasses import asdict, dataclass, fields
-import json
 import os
 from pathlib import Path
 import resource
@@ -40,7 +39,7 @@ from lashgen.validate import image_size
 STAGES = ("capture", "reconstruct", "appearance", "model")
 # what each stage writes in the person's folder (removed before a cut-short stage runs again)
 STAGE_OUTPUTS = {
-    "capture": ("capture",),
+    "capture": ("true_params.json", "capture"),
     "reconstruct": ("strands.json", "strands.report.json"),
     "appearance": ("appearance.json", "appearance.report.json"),
     "model": ("params.json", "params.report.json"),
@@ -68,6 +67,8 @@ class StudySettings:
     lash_model: str = setting("hair", choices=LASH_MODELS, help="lash appearance model of captures and fits")
     masks: str = setting("builtin", choices=("builtin", "truth"),
                          help="reconstruction's lash maps: the built-in segmenter or the capture's truth mattes")
+    reconstruct_settings: str | None = setting(None, help="reconstruction settings file (lashgen reconstruct "
+                                                          "--settings; default: its defaults)")
     fit_iterations: int = setting(30, 0, 100000, help="fit-appearance's Adam iterations")
     fit_scale: float = setting(1.0, 0.1, 1.0, help="fit-appearance at this share of the captures' width")
     fit_views: int = setting(0, 0, 12, help="views fit-appearance renders per iteration (0: every view)")
@@ -96,9 +97,18 @@ def person_seed(settings, i):
 
 
 def generating_prior(settings):
+    """The prior ``settings.prior`` names (read once, when a study starts: the stages read the
+    study folder's copy, generating_prior.json)."""
     from lashgen.model import default_prior, load_prior
 
     return default_prior() if settings.prior is None else load_prior(settings.prior)
+
+
+def study_prior(pdir):
+    """The study's generating prior, from the folder that holds the person folder ``pdir``."""
+    from lashgen.model import load_prior
+
+    return load_prior(Path(pdir).parent.parent / "generating_prior.json")
 
 
 # -- one stage of one person ---------------------------------------------------------------
@@ -111,7 +121,7 @@ def _capture(settings, i, pdir):
     from lashgen.capture.run import run_capture
     from lashgen.model import save_params
 
-    person = generating_prior(settings).random_person(stream(settings.seed, "study.person", i))
+    person = study_prior(pdir).random_person(stream(settings.seed, "study.person", i))
     save_params(person, pdir / "true_params.json")
     run_capture(pdir / "capture", seed=person_seed(settings, i), resolution=tuple(settings.resolution),
                 spp=settings.spp, lash_model=settings.lash_model, params=str(pdir / "true_params.json"),
@@ -120,8 +130,10 @@ def _capture(settings, i, pdir):
 
 def _reconstruct(settings, i, pdir):
     from lashgen.reconstruct.pipeline import reconstruct
+    from lashgen.reconstruct.settings import ReconstructSettings
 
-    reconstruct(pdir / "capture", pdir / "strands.json", masks=settings.masks, quiet=True)
+    reconstruct(pdir / "capture", pdir / "strands.json", masks=settings.masks, quiet=True,
+                settings=ReconstructSettings.load(settings.reconstruct_settings))
 
 
 def _appearance(settings, i, pdir):
@@ -147,7 +159,7 @@ def _model(settings, i, pdir):
     from lashgen.model import read_strands, save_params
 
     eye = load_eye(str(pdir / "capture" / "eye_skin.obj"))
-    prior = generating_prior(settings)
+    prior = study_prior(pdir)
     t = time.perf_counter()
     fit = fit_strands(read_strands(pdir / "appearance.json"), eye, source=str(pdir / "appearance.json"))
     t_fit = time.perf_counter() - t
@@ -166,9 +178,23 @@ def done_path(pdir, stage):
 
 
 def stage_state(pdir, stage):
-    """The stage's done record ({'seconds', 'cpu_seconds'} or {'error'}), or None if not run."""
+    """The stage's done record ({'seconds', 'cpu_seconds'}, {'error'} or {'skipped'}), or None
+    if it has not run."""
     path = done_path(pdir, stage)
-    return json.loads(path.read_text(encoding="utf-8")) if path.exists() else None
+    return read_json(path, what="study stage record") if path.exists() else None
+
+
+def _clear(pdir, stage):
+    """Remove what a cut-short run of ``stage`` left: its outputs, and the temporary files and
+    locks of atomic writes a kill leaves beside them."""
+    for name in STAGE_OUTPUTS[stage]:
+        path = pdir / name
+        if path.is_dir():
+            shutil.rmtree(path)
+        elif path.exists():
+            path.unlink()
+        for left in pdir.glob(f".{name}.*"):
+            left.unlink()
 
 
 def _cpu():
@@ -190,21 +216,16 @@ def run_stage(study_dir, i, stage):
     settings = read_settings(study_dir / "study.json")
     pdir = study_dir / "people" / person_name(i)
     state = stage_state(pdir, stage)
-    if state is not None:
-        return state
     earlier = [stage_state(pdir, s) for s in STAGES[: STAGES.index(stage)]]
     if any(e is None for e in earlier):
         raise LashgenError(f"{pdir}: stage {stage} before the stages it needs")
     failed = next((e for e in earlier if "error" in e), None)
+    if state is not None and ("skipped" not in state or failed is not None):
+        return state
     if failed is not None:
         record = {"skipped": f"an earlier stage failed: {failed['error']}"}
     else:
-        for name in STAGE_OUTPUTS[stage]:  # what a cut-short run of this stage left
-            path = pdir / name
-            if path.is_dir():
-                shutil.rmtree(path)
-            elif path.exists():
-                path.unlink()
+        _clear(pdir, stage)
         pdir.mkdir(parents=True, exist_ok=True)
         t, cpu = time.perf_counter(), _cpu()
         try:
@@ -216,9 +237,17 @@ def run_stage(study_dir, i, stage):
     return record
 
 
+def forget_failures(pdir):
+    """Remove a person's error and skipped records, so that a rerun tries those stages again."""
+    for stage in STAGES:
+        state = stage_state(pdir, stage)
+        if state is not None and ("error" in state or "skipped" in state):
+            done_path(pdir, stage).unlink()
+
+
 # -- the study ------------------------------------------------------------------------------
 
-def _start(out, settings, n):
+def _start(out, settings):
     """Create the study folder or check that it holds this study."""
     out = make_output_folder(out, what="study folder")
     path = out / "study.json"
@@ -241,29 +270,47 @@ def run_person(study_dir, i):
     return {stage: run_stage(study_dir, i, stage) for stage in STAGES}
 
 
-def _ray_person(study_dir, i, env):
+def _ray_person(study_dir, i, env, threads):
+    from lashgen.synth.runner import use_render_threads
+
     os.environ.update(env)
+    use_render_threads(threads)  # Ray starts a task with every core's threads; it holds cpus_per_person
     return run_person(study_dir, i)
 
 
 def _run_ray(out, people, on_done, *, address, cpus_per_person):
-    """The people as Ray tasks, one task a person (every stage); ``on_done(i)`` as each ends."""
-    from lashgen.synth.ray_backend import connect_ray, import_ray
+    """The people as Ray tasks, one task a person (every stage); ``on_done(i)`` as each ends.
+    A task that crashes stops the study, and the tasks still running are cancelled first, so
+    that none writes into the folder once its lock is released."""
+    from lashgen.synth.ray_backend import FORWARDED_ENV, connect_ray, import_ray
 
     ray = import_ray()
-    connect_ray(address, print)
-    env = {k: os.environ[k] for k in ("LASHGEN_VARIANT", "DRJIT_LIBLLVM_PATH", "LASHGEN_THREADS") if k in os.environ}
+    started = connect_ray(address, print)
+    env = {k: os.environ[k] for k in FORWARDED_ENV if k in os.environ}
     task = ray.remote(_ray_person).options(num_cpus=cpus_per_person, max_retries=0)
-    pending = {task.remote(str(out.resolve()), i, env): i for i in people}
-    while pending:
-        ready, _ = ray.wait(list(pending), num_returns=1)
-        ray.get(ready[0])  # a crash of the task (a LashgenError is recorded, not raised) stops the study
-        on_done(pending.pop(ready[0]))
+    threads = max(1, round(cpus_per_person))
+    pending = {task.remote(str(out.resolve()), i, env, threads): i for i in people}
+    try:
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            try:
+                ray.get(ready[0])
+            except ray.exceptions.RayTaskError as e:  # the remote error, without Ray's traceback
+                raise (e.cause if getattr(e, "cause", None) is not None else e) from None
+            on_done(pending.pop(ready[0]))
+    finally:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        if pending:
+            ray.wait(list(pending), num_returns=len(pending), timeout=60)
+        if started:
+            ray.shutdown()
 
 
-def run_study(out, n, settings=None, *, backend="local", address=None, cpus_per_person=None, quiet=False,
-              log=print):
-    """Run (or resume) a study of n people in ``out``; returns the report dict."""
+def run_study(out, n, settings=None, *, backend="local", address=None, cpus_per_person=1.0, retry_failed=False,
+              quiet=False):
+    """Run (or resume) a study of n people in ``out``; returns the report dict.
+    ``retry_failed``: stages that stopped a person with an error run again."""
     from lashgen.study.compare import study_report, write_report
 
     settings = settings or StudySettings()
@@ -271,30 +318,35 @@ def run_study(out, n, settings=None, *, backend="local", address=None, cpus_per_
         raise LashgenError(f"--backend: {backend!r} must be one of {', '.join(BACKENDS)}")
     if n < 1:
         raise LashgenError(f"--n: {n} must be >= 1")
+    if not cpus_per_person > 0:
+        raise LashgenError(f"--cpus-per-person: {cpus_per_person:g} must be > 0")
     out = Path(out)
     make_output_folder(out, what="study folder")
     with output_lock(out):  # one run at a time works in a study folder
-        out = _start(out, settings, n)
+        out = _start(out, settings)
         people = list(range(n))
         pdirs = {i: out / "people" / person_name(i) for i in people}
+        if retry_failed:
+            for pdir in pdirs.values():
+                forget_failures(pdir)
         bars = {stage: Bar(stage, n, unit="person", quiet=quiet,
                            done=sum(stage_state(pdirs[i], stage) is not None for i in people)) for stage in STAGES}
         missing = {i: [s for s in STAGES if stage_state(pdirs[i], s) is None] for i in people}
         todo = [i for i in people if missing[i]]
 
-        def count(i, stage):
+        def count(stage):
             bars[stage].update(bars[stage].done + 1)
 
         if backend == "ray" and todo:
-            _run_ray(out, todo, lambda i: [count(i, s) for s in missing[i]], address=address,
-                     cpus_per_person=cpus_per_person or 1.0)
+            _run_ray(out, todo, lambda i: [count(s) for s in missing[i]], address=address,
+                     cpus_per_person=cpus_per_person)
         else:
             for i in todo:  # person by person: a study stopped early has whole people to report
                 for stage in missing[i]:
                     run_stage(out, i, stage)
-                    count(i, stage)
+                    count(stage)
         for bar in bars.values():
             bar.close()
-        report = study_report(out, people, settings)
-        write_report(out, report, settings)
+        report, true_list, fitted_list = study_report(out, people, settings)
+        write_report(out, report, true_list, fitted_list)
     return report

@@ -1,16 +1,14 @@
 """What a closed-loop study gives back: per person, each lid's lash count, mean length, curvature,
 radius and eumelanin as the truth has them and as each stage leaves them; the recovered prior
-against the generating one with bootstrap intervals over the people; and the cost of each stage.
-
-Renderer-free: it reads the study folder's files (lashgen.study.closed_loop) and nothing else.
+against the generating population with bootstrap bands over the people; and the cost of each
+stage. It reads the study folder's files (lashgen.study.closed_loop) and writes the report.
 """
 
-import json
 from pathlib import Path
 
 import numpy as np
 
-from lashgen.fileio import atomic_write_text, pretty_json, write_json
+from lashgen.fileio import atomic_write_text, pretty_json, read_json
 from lashgen.model.params import INDEX, LIDS, PARAMS
 from lashgen.model.profiles import N_CONTROL, evaluate, integral
 from lashgen.polyline import arc_length
@@ -24,14 +22,14 @@ TARGETS = {"count": 0.15, "length": 0.10, "curvature": 0.20}
 # the profile a prior's entry belongs to -> the quantity whose losses explain a miss in it
 PROFILE_QUANTITY = {"density": "count", "length": "length", "curvature": "curvature", "thickness": "radius",
                     "eumelanin": "eumelanin", "pheomelanin": "eumelanin"}
+QUANTITY_PROFILE = {"count": "density", "length": "length", "curvature": "curvature", "radius": "thickness",
+                    "eumelanin": "eumelanin"}
+# the profiles each lash model never fits (fit-model takes them from the prior)
+UNMEASURED = {"hair": ("albedo_r", "albedo_g", "albedo_b"), "diffuse": ("eumelanin", "pheomelanin")}
 U = np.linspace(0.0, 1.0, 101)
 # profiles whose values are positive, so a miss reads as a share of the generating mean (angles
 # and curvature are signed: their misses read in the population's sd instead)
 POSITIVE = ("density", "length", "v", "thickness", "albedo_r", "albedo_g", "albedo_b", "eumelanin", "pheomelanin")
-
-
-def _read(path):
-    return json.loads(Path(path).read_text(encoding="utf-8"))
 
 
 def _strands(path):
@@ -67,7 +65,7 @@ def person_values(pdir):
     truth = _strands(pdir / "capture" / "truth.json")
     recon = _strands(pdir / "strands.json")
     appearance = _strands(pdir / "appearance.json")
-    fit = _read(pdir / "params.report.json")["lashes"]
+    fit = read_json(pdir / "params.report.json", what="fit-model report")["lashes"]
     params = load_params(pdir / "params.json")
     out = {}
     for lid in LIDS:
@@ -96,12 +94,15 @@ def relative_error(value, truth):
     return float(value / truth - 1.0)
 
 
-def person_errors(values):
+def person_errors(values, fallback=None):
     """{lid: {quantity: relative error of the model's value against the truth}} and whether the
-    per-person targets hold."""
+    per-person targets hold. ``fallback``: {lid: profiles taken from the prior's average
+    person}, whose values say nothing about the fit (their errors are None, targets unmet)."""
+    fallback = fallback or {}
     errors, met = {}, {}
     for lid, v in values.items():
-        errors[lid] = {q: relative_error(v["model"].get(q), v["truth"].get(q)) for q in QUANTITIES}
+        errors[lid] = {q: None if QUANTITY_PROFILE[q] in fallback.get(lid, ()) else
+                       relative_error(v["model"].get(q), v["truth"].get(q)) for q in QUANTITIES}
         met[lid] = {q: errors[lid][q] is not None and abs(errors[lid][q]) <= lim for q, lim in TARGETS.items()}
     return errors, met
 
@@ -130,13 +131,29 @@ def bootstrap_means(rows, index):
     return rows[index].mean(axis=1)
 
 
-def prior_comparison(generating, true_list, fitted_list, *, rng, resamples, fallbacks=None):
-    """Per lid and profile: the generating prior's mean, the mean of the people's true and
-    fitted profiles with 95 % bootstrap intervals over the people, the paired difference
-    (fitted - true) with its interval, and whether the generating mean lies inside the
-    recovered mean's interval at every control point. ``fallbacks``: per person {lid: names
-    of the profiles fit-model took from the prior's average person}; a profile that any
-    person took from the prior is not counted as recovered (it would match by construction)."""
+def simultaneous_band(rows, index, level=0.95):
+    """(mean (p,), low (p,), high (p,)): the people's mean profile and a bootstrap band that
+    holds the whole profile at ``level`` (the quantile of the largest standardised deviation
+    over the control points, so that 6 points are not 6 chances to miss). rows (S, p)."""
+    mean = rows.mean(axis=0)
+    boot = bootstrap_means(rows, index)  # (B, p)
+    sd = boot.std(axis=0)
+    scale = np.where(sd > 0, sd, 1.0)
+    q = float(np.quantile((np.abs(boot - mean) / scale).max(axis=1), level))
+    return mean, mean - q * sd, mean + q * sd
+
+
+def prior_comparison(generating, true_list, fitted_list, *, rng, resamples, fallbacks=None, unmeasured=()):
+    """Per lid and profile: the people's true mean profile with its simultaneous 95 %
+    bootstrap band over the people (the generating population as drawn), the recovered
+    (fitted) mean with its band, and the paired difference fitted - true with its band.
+    A profile is ``recovered`` when the recovered mean lies inside the true mean's band at
+    every control point. The generating prior's own mean and population band (mean +- 2
+    subject sd) are given for the figure: ``Prior.random_person`` does not centre people on
+    that mean (skewed colour score, log-normal count, clamping), so it is no test.
+    ``fallbacks``: per person {lid: profiles fit-model took from the prior's average person};
+    such a profile would match by construction, so it counts neither way (``from_prior``), as
+    do the ``unmeasured`` profiles (those the lash model does not fit: albedo for hair)."""
     fallbacks = fallbacks or [{} for _ in true_list]
     s = len(true_list)
     index = rng.integers(0, s, size=(resamples, s))
@@ -147,44 +164,54 @@ def prior_comparison(generating, true_list, fitted_list, *, rng, resamples, fall
         g_sd = np.vstack([generating.density[lid]["subject_sd"][None], generating.profiles[lid]["subject_sd"]])
         t = np.stack([_profiles(p, lid) for p in true_list])
         f = np.stack([_profiles(p, lid) for p in fitted_list])
-        tb, fb, db = bootstrap_means(t, index), bootstrap_means(f, index), bootstrap_means(f - t, index)
         lid_out = {}
         for k, name in enumerate(names):
-            f_lo, f_hi = np.percentile(fb[:, k], [2.5, 97.5], axis=0)
-            t_lo, t_hi = np.percentile(tb[:, k], [2.5, 97.5], axis=0)
-            d_lo, d_hi = np.percentile(db[:, k], [2.5, 97.5], axis=0)
-            inside = (g[k] >= f_lo) & (g[k] <= f_hi)
-            miss = np.where(g[k] < f_lo, f_lo - g[k], np.where(g[k] > f_hi, g[k] - f_hi, 0.0))
+            t_mean, t_lo, t_hi = simultaneous_band(t[:, k], index)
+            f_mean, f_lo, f_hi = simultaneous_band(f[:, k], index)
+            d_mean, d_lo, d_hi = simultaneous_band(f[:, k] - t[:, k], index)
+            inside = (f_mean >= t_lo) & (f_mean <= t_hi)
+            miss = np.where(f_mean < t_lo, t_lo - f_mean, np.where(f_mean > t_hi, f_mean - t_hi, 0.0))
+            from_prior = sum(name in people.get(lid, ()) for people in fallbacks)
+            status = "unmeasured" if name in unmeasured else "from prior" if from_prior else \
+                "recovered" if inside.all() else "missed"
             lid_out[name] = {
+                "status": status, "recovered": status == "recovered", "from_prior": from_prior,
                 "generating": g[k].tolist(), "generating_band": [(g[k] - 2 * g_sd[k]).tolist(),
                                                                  (g[k] + 2 * g_sd[k]).tolist()],
-                "truth": t[:, k].mean(0).tolist(),
-                "truth_interval": [t_lo.tolist(), t_hi.tolist()],
-                "recovered": f[:, k].mean(0).tolist(), "recovered_interval": [f_lo.tolist(), f_hi.tolist()],
-                "difference": (f[:, k] - t[:, k]).mean(0).tolist(), "difference_interval": [d_lo.tolist(), d_hi.tolist()],
-                "from_prior": sum(name in fb.get(lid, ()) for fb in fallbacks),
-                "inside": bool(inside.all()) and not any(name in fb.get(lid, ()) for fb in fallbacks),
-                "points_outside": int((~inside).sum()),
-                "largest_miss": float(miss.max()),
-                "largest_miss_relative": float((miss / np.maximum(g[k], 1e-9)).max()) if name in POSITIVE else None,
+                "truth": t_mean.tolist(), "truth_band": [t_lo.tolist(), t_hi.tolist()],
+                "fitted": f_mean.tolist(), "fitted_band": [f_lo.tolist(), f_hi.tolist()],
+                "difference": d_mean.tolist(), "difference_band": [d_lo.tolist(), d_hi.tolist()],
+                "points_outside": int((~inside).sum()), "largest_miss": float(miss.max()),
+                "largest_miss_relative": float((miss / np.maximum(np.abs(t_mean), 1e-9)).max())
+                if name in POSITIVE else None,
                 "largest_miss_sd": float((miss / np.maximum(g_sd[k], 1e-9)).max()),
             }
         out[lid] = lid_out
     return out
 
 
-def stage_losses(values_list):
+def prior_counts(prior):
+    """(recovered, missed, not counted) profiles over both lids."""
+    statuses = [e["status"] for lid in prior.values() for e in lid.values()]
+    return statuses.count("recovered"), statuses.count("missed"), len(statuses) - statuses.count("recovered") \
+        - statuses.count("missed")
+
+
+def stage_losses(values_list, fallbacks=None):
     """{lid: {quantity: {stage: median over people of (stage's value / the truth)}}}: where
     each quantity is lost (a count ratio of 0.8 at reconstruct: a fifth of the lashes not
-    reconstructed; 0.9 at fit after it: a further tenth dropped by the fit's filters)."""
+    reconstructed; 0.9 at fit after it: a further tenth dropped by the fit's filters). A
+    model value taken from the prior (``fallbacks`` as prior_comparison's) is left out."""
+    fallbacks = fallbacks or [{} for _ in values_list]
     out = {}
     for lid in LIDS:
         out[lid] = {}
         for q in QUANTITIES:
             row = {}
             for stage in STAGE_COLUMNS[1:]:
-                ratios = [v[lid][stage][q] / v[lid]["truth"][q] for v in values_list
-                          if v[lid][stage].get(q) is not None and v[lid]["truth"].get(q)]
+                ratios = [v[lid][stage][q] / v[lid]["truth"][q] for v, fb in zip(values_list, fallbacks)
+                          if v[lid][stage].get(q) is not None and v[lid]["truth"].get(q)
+                          and not (stage == "model" and QUANTITY_PROFILE[q] in fb.get(lid, ()))]
                 if ratios:
                     row[stage] = float(np.median(ratios))
             out[lid][q] = row
@@ -215,57 +242,64 @@ def cost_table(out, people):
         cpus = [r["cpu_seconds"] for r in recs if r and "cpu_seconds" in r]
         table[stage] = {"people": len(secs), "median_s": float(np.median(secs)) if secs else None,
                         "median_cpu_s": float(np.median(cpus)) if cpus else None, "total_s": float(np.sum(secs))}
-    per_person = [t["median_s"] for t in table.values() if t["median_s"] is not None]
-    table["person"] = {"median_s": float(np.sum(per_person)) if per_person else None}
+    totals = []
+    for i in people:
+        recs = [stage_state(out / "people" / person_name(i), stage) for stage in STAGES]
+        if all(r and "seconds" in r for r in recs):
+            totals.append(sum(r["seconds"] for r in recs))
+    table["person"] = {"people": len(totals), "median_s": float(np.median(totals)) if totals else None}
     return table
 
 
-def study_report(out, people, settings):
-    """The study's report dict from its folder (every person who finished every stage)."""
-    from lashgen.estimate.calibrate import calibrate
+def _person(pdir):
+    """One finished person's entry of the report, and what the comparisons need."""
     from lashgen.model import load_params
+
+    set_report = read_json(pdir / "params.report.json", what="fit-model report")["set_params"]
+    fallback = {lid: set(r["fallback"]) for lid, r in set_report.items()}
+    v = person_values(pdir)
+    errors, met = person_errors(v, fallback)
+    true_p, fit_p = load_params(pdir / "true_params.json"), load_params(pdir / "params.json")
+    scores = read_json(pdir / "strands.report.json", what="reconstruct report").get("scores", {})
+    entry = {"values": v, "errors": errors, "targets_met": met, "from_prior": {k: sorted(x) for k, x in fallback.items()},
+             "profile_errors": profile_errors(true_p, fit_p),
+             "reconstruction": scores.get("thresholds", {}).get("0.2mm_20deg", {}).get("overall")}
+    return entry, v, true_p, fit_p, fallback
+
+
+def study_report(out, people, settings):
+    """The study's report dict from its folder: every person who finished every stage is
+    scored, those stopped by an error are listed with it."""
     from lashgen.model import load_prior
     from lashgen.study.closed_loop import STAGES, person_name, stage_state
 
     out = Path(out)
-    finished, stopped, values, true_list, fitted_list, fallbacks = [], {}, [], [], [], []
-    per_person = {}
+    stopped, per_person, values, true_list, fitted_list, fallbacks = {}, {}, [], [], [], []
     for i in people:
         pdir = out / "people" / person_name(i)
-        states = {s: stage_state(pdir, s) for s in STAGES}
-        bad = next(((s, r) for s, r in states.items() if r is not None and "error" in r), None)
+        states = {st: stage_state(pdir, st) for st in STAGES}
+        bad = next(((st, r) for st, r in states.items() if r is not None and "error" in r), None)
         if bad is not None:
             stopped[person_name(i)] = {"stage": bad[0], "error": bad[1]["error"]}
+        if not all(r is not None and "seconds" in r for r in states.values()):
             continue
-        finished.append(i)
-        v = person_values(pdir)
-        errors, met = person_errors(v)
-        true_p, fit_p = load_params(pdir / "true_params.json"), load_params(pdir / "params.json")
-        set_report = _read(pdir / "params.report.json")["set_params"]
-        fallbacks.append({lid: set(r["fallback"]) for lid, r in set_report.items()})
-        scores = _read(pdir / "strands.report.json").get("scores", {})
-        per_person[person_name(i)] = {"values": v, "errors": errors, "targets_met": met,
-                                      "profile_errors": profile_errors(true_p, fit_p),
-                                      "reconstruction": scores.get("thresholds", {}).get("0.2mm_20deg", {})
-                                      .get("overall")}
+        entry, v, true_p, fit_p, fallback = _person(pdir)
+        per_person[person_name(i)] = entry
         values.append(v)
         true_list.append(true_p)
         fitted_list.append(fit_p)
-    report = {"settings": settings.to_dict(), "people": len(people), "finished": len(finished), "stopped": stopped,
-              "per_person": per_person, "cost": cost_table(out, people)}
-    if finished:
-        generating = load_prior(out / "generating_prior.json")
+        fallbacks.append(fallback)
+    report = {"settings": settings.to_dict(), "people": len(people), "finished": len(per_person),
+              "stopped": stopped, "per_person": per_person, "cost": cost_table(out, people)}
+    if per_person:
         rng = stream(settings.seed, "study.bootstrap")
-        report["prior"] = prior_comparison(generating, true_list, fitted_list, rng=rng, resamples=settings.bootstrap,
-                                           fallbacks=fallbacks)
-        report["stage_losses"] = stage_losses(values)
+        report["prior"] = prior_comparison(load_prior(out / "generating_prior.json"), true_list, fitted_list,
+                                           rng=rng, resamples=settings.bootstrap, fallbacks=fallbacks,
+                                           unmeasured=UNMEASURED[settings.lash_model])
+        report["stage_losses"] = stage_losses(values, fallbacks)
         report["targets"] = _target_summary(per_person)
         report["misses"] = _misses(report["prior"], report["stage_losses"])
-        write_json(out / "recovered_prior.json", calibrate(fitted_list, source="lashgen study closed-loop: fits")
-                   .to_dict())
-        write_json(out / "truth_prior.json", calibrate(true_list, source="lashgen study closed-loop: true params")
-                   .to_dict())
-    return report
+    return report, true_list, fitted_list
 
 
 def _target_summary(per_person):
@@ -283,21 +317,19 @@ def _target_summary(per_person):
 
 
 def _misses(prior, losses):
-    """Every profile whose generating mean falls outside the recovered interval, with the
-    stage that moves its quantity most."""
+    """Every missed profile (the recovered mean outside the true mean's band), with the stage
+    that moves its quantity most."""
     out = []
     for lid, entries in prior.items():
         for name, e in entries.items():
-            if e["inside"]:
+            if e["status"] != "missed":
                 continue
             q = PROFILE_QUANTITY.get(name)
             cause = losing_stage(losses[lid][q]) if q else None
-            if e["from_prior"]:
-                cause = (f"model ({e['from_prior']} people: too few lashes, the prior's average person)", None)
             out.append({"lid": lid, "profile": name, "points_outside": e["points_outside"],
                         "largest_miss": e["largest_miss"], "largest_miss_relative": e["largest_miss_relative"],
                         "largest_miss_sd": e["largest_miss_sd"],
-                        "stage": cause[0] if cause else "fit (measured only after the model fit)",
+                        "stage": cause[0] if cause else "reconstruct or fit (measured only after the model fit)",
                         "stage_ratio": cause[1] if cause else None})
     return out
 
@@ -328,10 +360,14 @@ def report_markdown(report):
     for lid, rows in report["stage_losses"].items():
         for q, row in rows.items():
             lines.append(f"| {lid} | {q} | " + " | ".join(_f(row.get(st), "{:.3f}") for st in STAGE_COLUMNS[1:]) + " |")
-    lines += ["", "## The recovered prior against the generating one", "",
-              f"{sum(e['inside'] for lid in report['prior'].values() for e in lid.values())} of "
-              f"{sum(len(lid) for lid in report['prior'].values())} profiles have the generating mean inside the "
-              f"95 % bootstrap interval of the recovered mean at every control point.", ""]
+    recovered, missed, other = prior_counts(report["prior"])
+    not_counted = [f"{lid} {name} ({e['status']}{', ' + str(e['from_prior']) + ' people' if e['from_prior'] else ''})"
+                   for lid, entries in report["prior"].items() for name, e in entries.items()
+                   if e["status"] not in ("recovered", "missed")]
+    lines += ["", "## The recovered prior against the generating population", "",
+              f"{recovered} of {recovered + missed} profiles recovered: the mean of the fitted profiles lies inside the "
+              f"simultaneous 95 % bootstrap band of the people's true mean at every control point. Not counted "
+              f"({other}): " + ("; ".join(not_counted) or "none") + ".", ""]
     if report["misses"]:
         lines += ["| lid | profile | points outside | largest miss | stage that moves it most |",
                   "|---|---|---|---|---|"]
@@ -344,16 +380,23 @@ def report_markdown(report):
     for stage, c in report["cost"].items():
         if stage != "person":
             lines.append(f"| {stage} | {_f(c['median_s'], '{:.0f} s')} | {_f(c['median_cpu_s'], '{:.0f} s')} |")
-    lines.append(f"| every stage | {_f(report['cost']['person']['median_s'], '{:.0f} s')} | |")
+    lines.append(f"| a person, every stage | {_f(report['cost']['person']['median_s'], '{:.0f} s')} | |")
     return "\n".join(lines) + "\n"
 
 
-def write_report(out, report, settings):
-    """report.json, report.md and (with matplotlib) profiles.png in the study folder."""
+def write_report(out, report, true_list, fitted_list):
+    """report.json, report.md, profiles.png and the priors calibrated over the fits and over
+    the true parameters in the study folder."""
+    from lashgen.estimate.calibrate import calibrate
+
     out = Path(out)
     atomic_write_text(out / "report.json", pretty_json(report))
     atomic_write_text(out / "report.md", report_markdown(report))
-    if "prior" in report:
+    if fitted_list:
         from lashgen.study.figure import profiles_figure
 
+        for name, params, what in (("recovered_prior.json", fitted_list, "fits"),
+                                   ("truth_prior.json", true_list, "true params")):
+            prior = calibrate(params, source=f"lashgen study closed-loop: {what}")
+            atomic_write_text(out / name, pretty_json(prior.to_dict()))
         profiles_figure(report["prior"], out / "profiles.png")

@@ -15,11 +15,14 @@ import pytest
 from lashgen.errors import LashgenError
 from lashgen.study.closed_loop import STAGES, StudySettings, done_path, run_study
 
-# 4 views at 192x144 with the truth mattes: lashes enough to reconstruct and fit; no Adam steps,
-# so every stage is deterministic and a resumed study must give the same files
-TINY = StudySettings(resolution=(192, 144), spp=2, views=4, masks="truth", fit_iterations=0, bootstrap=200)
+# 4 views at 192x144 with the truth mattes and no cross-view check (it keeps next to nothing at this
+# size): lashes enough to reconstruct and fit; no Adam steps, so every stage is deterministic and a
+# resumed study must give the same files
+NO_CHECK = Path(__file__).with_name("no_view_check.json")
+TINY = StudySettings(resolution=(192, 144), spp=2, views=4, masks="truth", fit_iterations=0, bootstrap=200,
+                     reconstruct_settings=str(NO_CHECK))
 ARGS = ["--resolution", "192x144", "--spp", "2", "--views", "4", "--masks", "truth", "--fit-iterations", "0",
-        "--bootstrap", "200", "--quiet"]
+        "--bootstrap", "200", "--reconstruct-settings", str(NO_CHECK), "--quiet"]
 RESULTS = ("recovered_prior.json", "truth_prior.json", "people/p001/params.json", "people/p001/appearance.json",
            "people/p001/strands.json")
 
@@ -46,8 +49,10 @@ def test_the_study_writes_its_report_priors_and_figure(study):
     for lid in ("upper", "lower"):
         assert set(report["prior"][lid]) >= {"density", "length", "curvature", "thickness", "eumelanin"}
         entry = report["prior"][lid]["length"]
-        lo, hi = entry["recovered_interval"]
-        assert all(a <= m <= b for a, m, b in zip(lo, entry["recovered"], hi))
+        lo, hi = entry["fitted_band"]
+        assert all(a <= m <= b for a, m, b in zip(lo, entry["fitted"], hi))
+        # the hair model fits no albedo: those profiles are not counted either way
+        assert report["prior"][lid]["albedo_g"]["status"] == "unmeasured"
         assert 0 <= report["stage_losses"][lid]["count"]["reconstruct"] <= 1.5
     assert report["stage_losses"]["upper"]["count"]["reconstruct"] > 0  # some of the upper row, even at this size
     person = report["per_person"]["p000"]
@@ -72,7 +77,7 @@ def test_a_stage_cut_short_is_run_again_and_gives_the_same_files(study, tmp_path
     assert _without_cost(again / "report.json") == _without_cost(out / "report.json")
 
 
-def test_a_larger_n_extends_the_study_and_other_settings_are_refused(study, tmp_path):
+def test_other_settings_are_refused_and_a_smaller_n_reports_the_first_people(study, tmp_path):
     out, _ = study
     with pytest.raises(LashgenError, match=r"study\.json: this folder holds a study with other settings \(spp"):
         run_study(out, 2, StudySettings(**{**TINY.__dict__, "spp": 4}), quiet=True)
@@ -80,6 +85,17 @@ def test_a_larger_n_extends_the_study_and_other_settings_are_refused(study, tmp_
     shutil.copytree(out, small)
     report = run_study(small, 1, TINY, quiet=True)  # the first person's report, nothing recomputed
     assert report["finished"] == 1 and list(report["per_person"]) == ["p000"]
+
+
+def test_person_i_is_the_same_whatever_n_and_a_larger_n_adds_people(study, tmp_path):
+    out, _ = study
+    grown = tmp_path / "grown"
+    run_study(grown, 1, TINY, quiet=True)
+    for name in ("true_params.json", "params.json", "strands.json"):
+        assert (grown / "people" / "p000" / name).read_bytes() == (out / "people" / "p000" / name).read_bytes()
+    report = run_study(grown, 2, TINY, quiet=True)
+    assert report["people"] == 2 and (grown / "people" / "p001" / "params.json").read_bytes() == \
+        (out / "people" / "p001" / "params.json").read_bytes()
 
 
 def test_a_person_whose_reconstruction_finds_nothing_is_reported_and_the_rest_go_on(study, tmp_path):

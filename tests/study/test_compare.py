@@ -5,7 +5,7 @@ import pytest
 
 from lashgen.model import default_prior
 from lashgen.model.params import INDEX
-from lashgen.study.compare import (losing_stage, person_errors, prior_comparison, semantic_values,
+from lashgen.study.compare import (losing_stage, person_errors, prior_comparison, prior_counts, semantic_values,
                                    stage_losses)
 
 
@@ -32,18 +32,29 @@ def test_semantic_values_are_the_profiles_integral_and_weighted_means(people):
     assert v["count"] == pytest.approx(float(np.trapezoid(p.upper.density, dx=0.2)))
 
 
-def test_a_perfect_fit_recovers_the_truth_and_a_short_one_is_a_miss(people):
+def test_a_perfect_fit_recovers_every_profile_and_a_short_one_is_a_miss(people):
     prior, ps = people
     same = prior_comparison(prior, ps, ps, rng=np.random.default_rng(0), resamples=500)
     for lid in same.values():
         for e in lid.values():
-            assert np.allclose(e["difference"], 0) and np.allclose(e["recovered"], e["truth"])
+            assert e["status"] == "recovered" and np.allclose(e["difference"], 0)
     short = prior_comparison(prior, ps, [_scaled(p, "length", 0.7) for p in ps], rng=np.random.default_rng(0),
                              resamples=500)
     e = short["upper"]["length"]
-    assert not e["inside"] and e["points_outside"] == 6
-    assert np.all(np.array(e["difference_interval"][1]) < 0)  # the whole interval below 0: a bias
+    assert e["status"] == "missed" and e["points_outside"] == 6
+    assert np.all(np.array(e["difference_band"][1]) < 0)  # the whole band below 0: a bias
     assert e["largest_miss_relative"] > 0.15
+    assert short["upper"]["curvature"]["status"] == "recovered"
+
+
+def test_profiles_from_the_prior_or_never_measured_count_neither_way(people):
+    prior, ps = people
+    fallbacks = [{"lower": {"length"}}] + [{} for _ in ps[1:]]
+    out = prior_comparison(prior, ps, ps, rng=np.random.default_rng(0), resamples=200, fallbacks=fallbacks,
+                           unmeasured=("albedo_r",))
+    assert out["lower"]["length"]["status"] == "from prior" and out["lower"]["length"]["from_prior"] == 1
+    assert out["upper"]["albedo_r"]["status"] == "unmeasured"
+    assert prior_counts(out) == (26 - 3, 0, 3)
 
 
 def test_the_stage_that_loses_a_quantity_is_named():
@@ -65,3 +76,6 @@ def test_person_targets_hold_within_their_limits():
     errors, met = person_errors(v)
     assert errors["upper"]["count"] == pytest.approx(-0.1) and errors["upper"]["eumelanin"] == pytest.approx(-0.25)
     assert met["upper"] == {"count": True, "length": True, "curvature": False}
+    # a lid whose length came from the prior says nothing about the fit
+    errors, met = person_errors(v, {"lower": {"length"}})
+    assert errors["lower"]["length"] is None and not met["lower"]["length"] and met["upper"]["length"]
