@@ -28,13 +28,14 @@ def read_map(text):
         table[pkg] = (allowed, files)
     section = text[text.index("Shared modules at the top level"):]
     shared = re.findall(r"^- `(\w+)`:", section.split("\n\n`lashgen.cli`")[0], re.M)
-    return table, set(shared)
+    first = re.search(r"but the first (\w+)", section).group(1)
+    base = shared[:{"three": 3, "four": 4, "five": 5, "six": 6}[first]]
+    return table, set(shared), set(base)
 
 
-TABLE, SHARED = read_map(MAP.read_text(encoding="utf-8"))
+# the shared modules, and those of them every shared module may import (the first few of the list)
+TABLE, SHARED, SHARED_BASE = read_map(MAP.read_text(encoding="utf-8"))
 ALLOWED = {pkg: allowed for pkg, (allowed, _) in TABLE.items()}
-# shared modules may import these (the first four of the list)
-SHARED_BASE = {"errors", "fileio", "validate", "image"}
 
 
 def _imports(path):
