@@ -88,7 +88,7 @@ def study():
     """docs/results/study_*.json (a closed-loop study's report.json): the per-person targets,
     the stage losses and the cost, one block of rows per study."""
     rows = ["| study | lid | count within 15 % | length within 10 % | curvature within 20 % | median count / length / "
-            "curvature error | profiles recovered |", "|---|---|---|---|---|---|---|"]
+            "curvature error | profiles recovered (of those counted) |", "|---|---|---|---|---|---|---|"]
     for path in sorted(RESULTS.glob("study_*.json")):
         d = json.loads(path.read_text())
         if "targets" not in d:
@@ -97,11 +97,13 @@ def study():
         name = (f"{d['finished']} people, {s['resolution'][0]}x{s['resolution'][1]}, {s['views']} views, "
                 f"{s['masks']} masks, fit at {s['fit_scale']:g}")
         for lid, t in d["targets"].items():
-            inside = sum(e["inside"] for e in d["prior"][lid].values())
-            errs = " / ".join(f"{t[q]['median_error']:+.1%}" for q in ("count", "length", "curvature"))
+            statuses = [e["status"] for e in d["prior"][lid].values()]
+            counted = statuses.count("recovered") + statuses.count("missed")
+            errs = " / ".join("—" if t[q]["median_error"] is None else f"{t[q]['median_error']:+.1%}"
+                              for q in ("count", "length", "curvature"))
             rows.append(f"| {name} | {lid} | {t['count']['met']} / {t['count']['of']} | "
                         f"{t['length']['met']} / {t['length']['of']} | {t['curvature']['met']} / "
-                        f"{t['curvature']['of']} | {errs} | {inside} / {len(d['prior'][lid])} |")
+                        f"{t['curvature']['of']} | {errs} | {statuses.count('recovered')} / {counted} |")
     return rows
 
 
