@@ -27,6 +27,7 @@ QUANTITY_PROFILE = {"count": "density", "length": "length", "curvature": "curvat
 # the profiles each lash model never fits (fit-model takes them from the prior)
 UNMEASURED = {"hair": ("albedo_r", "albedo_g", "albedo_b"), "diffuse": ("eumelanin", "pheomelanin")}
 U = np.linspace(0.0, 1.0, 101)
+FEW_PEOPLE = 8  # below this the bootstrap over people says little
 # profiles whose values are positive, so a miss reads as a share of the generating mean (angles
 # and curvature are signed: their misses read in the population's sd instead)
 POSITIVE = ("density", "length", "v", "thickness", "albedo_r", "albedo_g", "albedo_b", "eumelanin", "pheomelanin")
@@ -344,7 +345,7 @@ def report_markdown(report):
     s = report["settings"]
     lines.append(f"Captures {s['resolution'][0]}x{s['resolution'][1]} at {s['spp']} spp, {s['views']} views, "
                  f"{s['masks']} masks, {s['lash_model']} lashes, fit-appearance {s['fit_iterations']} iterations at "
-                 f"{s['fit_scale']:g} of the width ({s.get('fit_views') or 'every'} views an iteration); seed {s['seed']}.")
+                 f"{s['fit_scale']:g} of the width ({s.get('fit_views') or 'all'} views per iteration); seed {s['seed']}.")
     for name, st in report["stopped"].items():
         lines.append(f"- {name} stopped at {st['stage']}: {st['error']}")
     if "prior" not in report:
@@ -361,6 +362,10 @@ def report_markdown(report):
         for q, row in rows.items():
             lines.append(f"| {lid} | {q} | " + " | ".join(_f(row.get(st), "{:.3f}") for st in STAGE_COLUMNS[1:]) + " |")
     recovered, missed, other = prior_counts(report["prior"])
+    if report["finished"] < FEW_PEOPLE:
+        lines += ["", f"With {report['finished']} people the bootstrap bands are too narrow to test the prior "
+                      f"(resampling so few people gives few distinct means); at least {FEW_PEOPLE} are needed. "
+                      f"The comparison below is for the record."]
     not_counted = [f"{lid} {name} ({e['status']}{', ' + str(e['from_prior']) + ' people' if e['from_prior'] else ''})"
                    for lid, entries in report["prior"].items() for name, e in entries.items()
                    if e["status"] not in ("recovered", "missed")]
