@@ -34,7 +34,6 @@ from lashgen.model.params import LASH_MODELS
 from lashgen.progress import Bar
 from lashgen.seeds import render_seed, stream
 from lashgen.settings import SETTINGS_VERSION, check, from_dict, setting
-from lashgen.validate import image_size
 
 STAGES = ("capture", "reconstruct", "appearance", "model")
 # what each stage writes in the person's folder (removed before a cut-short stage runs again)
@@ -50,10 +49,6 @@ BACKENDS = ("local", "ray")
 VIEW_SETS = {2: ("cam05", "cam06"), 4: ("cam01", "cam02", "cam09", "cam10")}
 
 
-def _size(text):
-    return image_size(text, "--resolution", example="2048x1536")
-
-
 @dataclass(frozen=True)
 class StudySettings:
     """What every person of a study goes through. The defaults are the capture12 rig at its
@@ -61,7 +56,7 @@ class StudySettings:
 
     seed: int = setting(0, 0, 2**32 - 1, help="seed of the people drawn (person i is the same for any --n)")
     prior: str | None = setting(None, help="generating prior file (lashgen calibrate; default: the built-in prior)")
-    resolution: tuple = setting((2048, 1536), parse=_size, help="WIDTHxHEIGHT of the captures")
+    resolution: tuple = setting((2048, 1536), option=False, help="WIDTHxHEIGHT of the captures")
     spp: int = setting(16, 1, 65536, help="samples per pixel of the captures")
     views: int = setting(12, choices=(2, 4, 12), help="views of the capture12 rig used (VIEW_SETS)")
     lash_model: str = setting("hair", choices=LASH_MODELS, help="lash appearance model of captures and fits")
@@ -248,8 +243,7 @@ def forget_failures(pdir):
 # -- the study ------------------------------------------------------------------------------
 
 def _start(out, settings):
-    """Create the study folder or check that it holds this study."""
-    out = make_output_folder(out, what="study folder")
+    """Check that the study folder holds this study, or start one there."""
     path = out / "study.json"
     if path.exists():
         old = read_settings(path)
@@ -262,7 +256,6 @@ def _start(out, settings):
         atomic_write_text(path, pretty_json(settings.to_dict()))
     if not (out / "generating_prior.json").exists():
         atomic_write_text(out / "generating_prior.json", pretty_json(generating_prior(settings).to_dict()))
-    return out
 
 
 def run_person(study_dir, i):
@@ -323,7 +316,7 @@ def run_study(out, n, settings=None, *, backend="local", address=None, cpus_per_
     out = Path(out)
     make_output_folder(out, what="study folder")
     with output_lock(out):  # one run at a time works in a study folder
-        out = _start(out, settings)
+        _start(out, settings)
         people = list(range(n))
         pdirs = {i: out / "people" / person_name(i) for i in people}
         if retry_failed:

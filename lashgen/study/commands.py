@@ -41,7 +41,7 @@ def register(sub, eye_help):  # eye_help: every package's register takes it; the
                                               "calibrated, against the prior that drew them")
     cl.add_argument("--n", type=integer_option(1), required=True, help="people in the study (>= 1)")
     cl.add_argument("--out", required=True, help="study folder (a rerun resumes it)")
-    add_options(cl, StudySettings, names=[n for n in StudySettings.__dataclass_fields__ if n != "resolution"])
+    add_options(cl, StudySettings)
     cl.add_argument("--resolution", help="WIDTHxHEIGHT of the captures (default 2048x1536)")
     cl.add_argument("--backend", choices=BACKENDS, default="local",
                     help="local: the people one after another here; ray: on a Ray cluster (the [ray] extra; the "

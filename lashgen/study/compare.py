@@ -33,12 +33,6 @@ FEW_PEOPLE = 8  # below this the bootstrap over people says little
 POSITIVE = ("density", "length", "v", "thickness", "albedo_r", "albedo_g", "albedo_b", "eumelanin", "pheomelanin")
 
 
-def _strands(path):
-    from lashgen.model import read_strands
-
-    return read_strands(path)
-
-
 def _mean(values):
     values = [v for v in values if v is not None and np.isfinite(v)]
     return float(np.mean(values)) if values else None
@@ -60,12 +54,12 @@ def semantic_values(params, lid):
 
 def person_values(pdir):
     """{lid: {stage: {quantity: value or None}}} of one person who went through every stage."""
-    from lashgen.model import load_params
+    from lashgen.model import load_params, read_strands
 
     pdir = Path(pdir)
-    truth = _strands(pdir / "capture" / "truth.json")
-    recon = _strands(pdir / "strands.json")
-    appearance = _strands(pdir / "appearance.json")
+    truth = read_strands(pdir / "capture" / "truth.json")
+    recon = read_strands(pdir / "strands.json")
+    appearance = read_strands(pdir / "appearance.json")
     fit = read_json(pdir / "params.report.json", what="fit-model report")["lashes"]
     params = load_params(pdir / "params.json")
     out = {}
@@ -233,21 +227,18 @@ def losing_stage(losses):
 
 
 def cost_table(out, people):
-    """{stage: {'median_s', 'median_cpu_s', 'total_s'}} over the people that ran the stage."""
+    """{stage: {'people', 'median_s', 'median_cpu_s', 'total_s'}} over the people that ran the
+    stage, and 'person': the median over the people who ran every stage of their total."""
     from lashgen.study.closed_loop import STAGES, person_name, stage_state
 
+    records = [[stage_state(out / "people" / person_name(i), stage) for stage in STAGES] for i in people]
     table = {}
-    for stage in STAGES:
-        recs = [stage_state(out / "people" / person_name(i), stage) for i in people]
-        secs = [r["seconds"] for r in recs if r and "seconds" in r]
-        cpus = [r["cpu_seconds"] for r in recs if r and "cpu_seconds" in r]
+    for k, stage in enumerate(STAGES):
+        ran = [r[k] for r in records if r[k] and "seconds" in r[k]]
+        secs, cpus = [r["seconds"] for r in ran], [r["cpu_seconds"] for r in ran]
         table[stage] = {"people": len(secs), "median_s": float(np.median(secs)) if secs else None,
                         "median_cpu_s": float(np.median(cpus)) if cpus else None, "total_s": float(np.sum(secs))}
-    totals = []
-    for i in people:
-        recs = [stage_state(out / "people" / person_name(i), stage) for stage in STAGES]
-        if all(r and "seconds" in r for r in recs):
-            totals.append(sum(r["seconds"] for r in recs))
+    totals = [sum(r["seconds"] for r in recs) for recs in records if all(r and "seconds" in r for r in recs)]
     table["person"] = {"people": len(totals), "median_s": float(np.median(totals)) if totals else None}
     return table
 
